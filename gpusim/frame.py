@@ -2,7 +2,7 @@
 
 A technique runs as passes; each pass is a list of steps (shader draws, resolves), each costed
 as a ``DrawCost``. ``FrameResult`` holds them with what was left out and why, the images the
-passes computed, and the scheduled shader listings.
+passes computed, and the scheduled shader listings, and any frame timelines (CPU/GPU schedules) the technique built.
 """
 from __future__ import annotations
 
@@ -49,6 +49,8 @@ class FrameResult:
     left_out: list[LeftOut] = field(default_factory=list)
     images: dict[str, np.ndarray] = field(default_factory=dict)
     listings: dict[str, str] = field(default_factory=dict)
+    timelines: dict = field(default_factory=dict)  # name -> gpusim.timeline.Schedule
+    notes: dict = field(default_factory=dict)  # technique-specific counts, JSON-ready
 
     @property
     def steps(self) -> list[DrawCost]:
@@ -98,4 +100,10 @@ class FrameResult:
                        for p in self.passes],
             "left_out": [{"what": lo.what, "why": lo.why, "saved_ms": lo.saved_ms}
                          for lo in self.left_out],
+            "timelines": {name: {"frame_ms": s.frame_ms,
+                                 "tasks": [{"name": t.name, "resource": t.resource, "kind": t.kind,
+                                            "start_ms": t.start_ms, "end_ms": t.end_ms}
+                                           for t in s.tasks]}
+                          for name, s in self.timelines.items()},
+            "notes": self.notes,
         }

@@ -2,7 +2,7 @@
 
 A technique evaluates its draws once (images and traces are machine-independent) as
 ``EvaluatedPass`` records, then ``cost_passes`` costs them on a machine at a level: each draw,
-followed on Xenos by the resolve of its first target into a texture when the pass needs one
+followed on Xenos by the resolve of each of its targets into a texture when the pass needs them
 (RSX renders straight into memory and needs none).
 """
 from __future__ import annotations
@@ -33,11 +33,13 @@ def restrict(ep: EvaluatedPass, mask: np.ndarray) -> EvaluatedPass:
 
 
 def cost_pass(machine: Machine, ep: EvaluatedPass, level: str) -> PassCost:
+    """A draw, then on Xenos one resolve per render target when the pass needs its results as
+    textures (each MRT is a surface of its own in EDRAM and resolves on its own)."""
     steps = [cost_draw(machine, ep.run, level)]
     if ep.resolve and machine.gpu == "xenos":
-        rt = ep.run.draw.targets[0]
-        steps.append(cost_resolve(machine, f"{ep.name}_resolve", rt.width, rt.height, rt.format,
-                                  rt.format, level))
+        for i, rt in enumerate(ep.run.draw.targets):
+            name = f"{ep.name}_resolve" + (f"_{rt.name}" if i else "")
+            steps.append(cost_resolve(machine, name, rt.width, rt.height, rt.format, rt.format, level))
     return PassCost(ep.name, tuple(steps))
 
 

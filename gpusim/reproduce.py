@@ -57,9 +57,14 @@ def all_rows() -> dict:
     return {row.id: (tech, row) for tech in all_techniques().values() for row in tech.ROWS}
 
 
-def row_bottleneck(frame: FrameResult, metric: str) -> str:
+def row_bottleneck(frame: FrameResult, metric: str, tech=None) -> str:
+    """The bottleneck of the largest step the row's metric covers (a technique may say which
+    steps those are with ``metric_steps``)."""
     kind = {"shader_ms": "shader", "resolve_ms": "resolve"}.get(metric)
-    steps = [s for s in frame.steps if kind is None or s.kind == kind]
+    if tech is not None and hasattr(tech, "metric_steps"):
+        steps = tech.metric_steps(frame, metric)
+    else:
+        steps = [s for s in frame.steps if kind is None or s.kind == kind]
     if not steps:
         return "none"
     return max(steps, key=lambda s: s.total_clk).bottleneck
@@ -93,7 +98,7 @@ def predict_rows(level: str = MAIN_LEVEL, machines: dict[str, Machine] | None = 
             None if pub is None else pub.value,
             bool(pub and pub.withheld),
             None if pub is None else pub.error_pct(pred),
-            row_bottleneck(frame, row.metric)))
+            row_bottleneck(frame, row.metric, tech)))
     return out
 
 

@@ -47,6 +47,9 @@ def frame_table(frame: FrameResult) -> str:
                          f"bottleneck {s.bottleneck:9s} [{busy}]")
     for lo in frame.left_out:
         lines.append(f"  left out: {lo.what} ({lo.why}), saved {lo.saved_ms:.4f} ms")
+    for name, sched in frame.timelines.items():
+        cpu = ", ".join(f"{t.name} {t.start_ms:.4f}-{t.end_ms:.4f}" for t in sched.tasks if t.kind == "cpu")
+        lines.append(f"  timeline ({name}): frame {sched.frame_ms:.4f} ms; CPU jobs (ms) {cpu}")
     return "\n".join(lines)
 
 
@@ -76,6 +79,14 @@ def write_run(frame: FrameResult, out: Path) -> None:
             write_png(out / f"{frame.technique}_{name}.png", img)
     atomic_write_text(out / "draws.csv", frame.draws().to_csv(index=False))
     atomic_write_text(out / "listings.txt", "\n\n".join(frame.listings.values()) + "\n")
+    if frame.timelines:
+        from gpusim.timeline_views import write_chrome_trace, write_timeline_png
+
+        for name, schedule in frame.timelines.items():
+            stem = f"{frame.technique}_timeline_{name}"
+            write_timeline_png(schedule, out / f"{stem}.png",
+                               title=f"{frame.technique} on {frame.machine.name}, CPU jobs kicked by {name}")
+            write_chrome_trace(schedule, out / f"{stem}.trace.json")
     config = {"technique": frame.technique, "params": frame.params, "level": frame.level,
               "machine": frame.machine.resolved()}
     atomic_write_text(out / "config.json", json.dumps(config, indent=1, sort_keys=True) + "\n")

@@ -1,18 +1,22 @@
-"""Tiled deferred lighting on Xbox 360 (technique ``tiled_deferred``): the lighting part.
+"""Tiled deferred shading on Xbox 360 (technique ``tiled_deferred``): DS, C and Light.
 
-The talk's scenario: 1280x720 in 920 tiles of 32x32, ``lights_per_tile`` lights of one type in
-every tile, one additive draw per tile and light type into the HDR buffer, the light loop on the
-aL register over constants set through constant-buffer pointers. A tile's pixel work is the same
-whichever tile it is, so the tiles' draws are evaluated and costed as one draw over all their
-pixels; the per-draw set-up of the 920 draws is not modelled (no public figure).
+The talk's frame: the 720p G-buffer classified to one pixel per 32x32 tile (DS, with its
+resolves: ``tiled_classify``), read back; the CPU builds each tile's mini-frustum; the GPU culls
+every light against the sky-free tiles, 4 lights per texel (C), read back; a CPU job parses it
+into the lighting draws; the light loop on the aL register adds each tile's lights into the HDR
+buffer (Light). The CPU jobs start from a MEMEXPORT token or a callback (``tiled_cpu``); the
+frame's timeline is computed for both.
 
-More lights of a type than the constant store holds for one draw spill into more draws
-(``const_store_ps`` float4 registers less those the shader already uses).
+The lighting rows are the talk's scenario: ``lights_per_tile`` lights of one type in every tile,
+one additive draw per tile and light type. A tile's pixel work is then the same whichever tile it
+is, so the tiles' draws are evaluated and costed as one draw over all their pixels; the per-draw
+GPU set-up of the 920 draws is not modelled (no public figure). More lights of a type than the
+constant store holds for one draw spill into more draws (``const_store_ps`` float4 registers less
+those the shader already uses). The culling pass runs on the same light list, and its read-back
+result gives the per-tile light-count heatmap and the CPU parse job's work.
 
-Not here yet (issue 4 continues): the classification and GPU culling passes, their resolves and
-readbacks, the MEMEXPORT-kicked CPU job and the timeline. The light lists come from the scene's
-lights of the chosen type, repeated and jittered to ``lights_per_tile``.
-Rows: ``tiled_lighting.<type>[_spec].x360.total_ms`` and ``waterfall.lighting.x360.relative_perf``.
+Rows: ``tiled_lighting.<type>[_spec].x360.total_ms`` (Light), ``tiled_lighting.classification``
+(DS with resolves) and ``waterfall.lighting.x360.relative_perf`` (Light, a0 against aL).
 """
 from __future__ import annotations
 
@@ -22,7 +26,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from gpusim.draw import Draw, RenderTarget, run_draw
+from gpusim.draw import Draw, RenderTarget, cost_resolve, run_draw
 from gpusim.frame import FrameResult, LeftOut
 from gpusim.machines import Machine
 from gpusim.pipeline import EvaluatedPass, cost_passes, restrict
@@ -31,6 +35,7 @@ from gpusim.shader.formats import get_format
 from gpusim.shader.ir import TextureBinding
 from gpusim.units import hiz
 from gpusim.units.coverage import Coverage
+from passes import tiled_classify, tiled_cpu
 from passes import tiled_lighting_shaders as shaders
 
 NAME = "tiled_deferred"
@@ -51,21 +56,27 @@ class Params:
         "choices": INDEXING, "doc": "light constants through aL (waterfall-free) or a0 per pixel"})
     skip_sky_tiles: bool = field(default=True, metadata={
         "doc": "tiles the classification finds all sky get no lighting draw"})
+    constants: str = field(default="pointer", metadata={
+        "choices": tiled_cpu.CONSTANT_PATHS,
+        "doc": "light constants through constant-buffer pointers or SetPixelShaderConstant copies"})
     width: int = field(default=0, metadata={"min": 0, "max": 4096, "doc": "frame width (0: the scene's)"})
     height: int = field(default=0, metadata={"min": 0, "max": 4096, "doc": "frame height (0: the scene's)"})
 
 
 EVERY_TILE = {"skip_sky_tiles": False}  # the talk's scenario: 8 lights in every tile
 ROWS: list[Row] = [
-    Row("tiled_lighting.point.x360.total_ms", EVERY_TILE, "x360", "total_ms"),
-    Row("tiled_lighting.point_spec.x360.total_ms", {**EVERY_TILE, "specular": True}, "x360", "total_ms"),
-    Row("tiled_lighting.cone.x360.total_ms", {**EVERY_TILE, "light_type": "cone"}, "x360", "total_ms"),
+    Row("tiled_lighting.point.x360.total_ms", EVERY_TILE, "x360", "lighting_ms"),
+    Row("tiled_lighting.point_spec.x360.total_ms", {**EVERY_TILE, "specular": True}, "x360",
+        "lighting_ms"),
+    Row("tiled_lighting.cone.x360.total_ms", {**EVERY_TILE, "light_type": "cone"}, "x360", "lighting_ms"),
     Row("tiled_lighting.cone_spec.x360.total_ms", {**EVERY_TILE, "light_type": "cone", "specular": True},
-        "x360", "total_ms"),
-    Row("tiled_lighting.line.x360.total_ms", {**EVERY_TILE, "light_type": "line"}, "x360", "total_ms"),
-    Row("waterfall.lighting.x360.relative_perf", EVERY_TILE, "x360", "total_ms",
+        "x360", "lighting_ms"),
+    Row("tiled_lighting.line.x360.total_ms", {**EVERY_TILE, "light_type": "line"}, "x360", "lighting_ms"),
+    Row("tiled_lighting.classification.x360.total_ms", EVERY_TILE, "x360", "classification_ms"),
+    Row("waterfall.lighting.x360.relative_perf", EVERY_TILE, "x360", "lighting_ms",
         against={"indexing": "a0"}),
 ]
+STAGES = {"classification_ms": "classify_", "cull_ms": "cull_", "lighting_ms": "light_"}
 
 
 @lru_cache(maxsize=4)
@@ -114,6 +125,48 @@ def evaluate(p: Params, per_draw: int) -> tuple[dict, tuple]:
 
 
 @lru_cache(maxsize=16)
+def view_lights(scene_name: str, kind: str, count: int, width: int, height: int) -> tuple[dict, ...]:
+    """The scenario's lights in view space (positions, segment ends, directions)."""
+    from gpusim.scene.format import load_scene
+
+    cam = gbuffer(scene_name, width, height).camera
+    out = []
+    for lt in tile_lights(load_scene(scene_name).lights, kind, count):
+        vp = _view(np.array([lt["position"], lt["end"]]), cam)
+        vd = np.asarray(cam.view_matrix, float)[:3, :3] @ np.asarray(lt["direction"], float)
+        out.append({**lt, "position": vp[0], "end": vp[1], "direction": vd})
+    return tuple(out)
+
+
+def culling_spheres(kind: str, lights) -> np.ndarray:
+    """(n, 4) float32 view-space bounding spheres: a line light's sphere holds its whole segment."""
+    rows = []
+    for lt in lights:
+        c, r = np.asarray(lt["position"], float), float(lt["radius"])
+        if kind == "line":
+            e = np.asarray(lt["end"], float)
+            c, r = 0.5 * (c + e), r + 0.5 * float(np.linalg.norm(e - c))
+        rows.append([*c, r])
+    return np.asarray(rows, np.float32).reshape(-1, 4)
+
+
+@lru_cache(maxsize=4)
+def classification(scene_name: str, width: int, height: int):
+    """DS evaluated on the scene's G-buffer: its passes and the read-back classification."""
+    return tiled_classify.evaluate_classification(gbuffer(scene_name, width, height), TILE_PX)
+
+
+@lru_cache(maxsize=8)
+def culling(scene_name: str, kind: str, count: int, width: int, height: int):
+    """C evaluated on the CPU-built mini-frusta: its pass (or None without lights) and result."""
+    gb = gbuffer(scene_name, width, height)
+    _, cls = classification(scene_name, width, height)
+    planes = tiled_classify.mini_frusta(cls, gb.camera, gb.width, gb.height)
+    spheres = culling_spheres(kind, view_lights(scene_name, kind, count, width, height))
+    return tiled_classify.evaluate_culling(planes, cls.sky_tiles, spheres)
+
+
+@lru_cache(maxsize=16)
 def _evaluate(p: Params, per_draw: int):
     from gpusim.scene.format import load_scene
 
@@ -122,12 +175,7 @@ def _evaluate(p: Params, per_draw: int):
     cam = gb.camera
     W, H = gb.width, gb.height
     tan_y = math.tan(0.5 * cam.fov_y_rad)
-    lights = tile_lights(scene.lights, p.light_type, p.lights_per_tile)
-    view = []
-    for lt in lights:
-        vp = _view(np.array([lt["position"], lt["end"]]), cam)
-        vd = np.asarray(cam.view_matrix, float)[:3, :3] @ np.asarray(lt["direction"], float)
-        view.append({**lt, "position": vp[0], "end": vp[1], "direction": vd})
+    view = view_lights(p.scene, p.light_type, p.lights_per_tile, p.width, p.height)
     alb = np.concatenate([gb.albedo, np.full((H, W, 1), 0.3, np.float32)], axis=-1)
     nrm = np.concatenate([gb.normal_view * 0.5 + 0.5, np.ones((H, W, 1), np.float32)], axis=-1)
     fmt = {k: get_format(f) for k, f in (("depth", "D24S8"), ("normal", "A8R8G8B8"),
@@ -138,7 +186,7 @@ def _evaluate(p: Params, per_draw: int):
     hdr = np.zeros((H, W, 3), np.float32)
     done = []
     for k in range(0, len(view), per_draw):
-        chunk = view[k:k + per_draw]
+        chunk = list(view[k:k + per_draw])
         sp = {"kind": p.light_type, "specular": p.specular, "count": len(chunk),
               "constants": shaders.light_constants(p.light_type, chunk), "kz": cam.kZ, "kw": cam.kW,
               "tan_half": (tan_y * cam.aspect, tan_y), "indexing": p.indexing}
@@ -150,66 +198,98 @@ def _evaluate(p: Params, per_draw: int):
         done.append(EvaluatedPass(name, run, resolve=False))
     exposed = hdr * EXPOSURE
     lit = exposed / (1.0 + exposed)
-    images = {"lit": np.where(gb.sky[..., None], np.asarray(scene.sky_color, np.float32), lit),
-              "light_count": light_count_heatmap(gb, view, TILE_PX)}
+    images = {"lit": np.where(gb.sky[..., None], np.asarray(scene.sky_color, np.float32), lit)}
     return images, tuple(done)
 
 
-def light_count_heatmap(gb, view_lights: list[dict], tile: int) -> np.ndarray:
-    """Per tile, how many lights' spheres reach the tile's depth range and screen rectangle:
-    the talk's coloured grid, as an RGB image (blue 0 ... red at the maximum)."""
-    cam = gb.camera
-    H, W = gb.height, gb.width
-    ty, tx = -(-H // tile), -(-W // tile)
-    depth = np.where(gb.sky, np.nan, gb.view_depth())
-    counts = np.zeros((ty, tx), int)
-    ys, xs = cam.y_scale, cam.x_scale
-    for j in range(ty):
-        for i in range(tx):
-            block = depth[j * tile:(j + 1) * tile, i * tile:(i + 1) * tile]
-            if np.all(np.isnan(block)):
-                continue
-            zmin, zmax = np.nanmin(block), np.nanmax(block)
-            x0, x1 = (2 * i * tile / W - 1), (2 * min((i + 1) * tile, W) / W - 1)
-            y1, y0 = (1 - 2 * j * tile / H), (1 - 2 * min((j + 1) * tile, H) / H)
-            for lt in view_lights:
-                c, r = np.asarray(lt["position"]), lt["radius"]
-                if c[2] + r < zmin or c[2] - r > zmax:
-                    continue
-                z = max(c[2], zmin, 1e-3)
-                sx, sy = c[0] * xs / z, c[1] * ys / z
-                rx, ry = r * xs / z, r * ys / z
-                if sx + rx >= x0 and sx - rx <= x1 and sy + ry >= y0 and sy - ry <= y1:
-                    counts[j, i] += 1
+def light_count_heatmap(counts: np.ndarray, width: int, height: int, tile: int) -> np.ndarray:
+    """The talk's coloured grid: each tile's light count from the read-back culling texture, as
+    an RGB image (blue 0 ... red at the maximum), one colour per 32x32 tile."""
     import matplotlib
 
-    norm = counts / max(1, counts.max())
+    norm = counts / max(1, int(counts.max()))
     rgb = matplotlib.colormaps["jet"](norm)[..., :3].astype(np.float32)
-    return np.repeat(np.repeat(rgb, tile, axis=0), tile, axis=1)[:H, :W]
+    return np.repeat(np.repeat(rgb, tile, axis=0), tile, axis=1)[:height, :width]
+
+
+def classification_image(cls, width: int, height: int, tile: int) -> np.ndarray:
+    """The read-back permutation bits as the talk shows them (R default, G skin, B metallic;
+    sky tiles grey), one colour per tile."""
+    rgb = cls.bits[..., :3].astype(np.float32)
+    rgb[cls.sky_tiles] = 0.35
+    return np.repeat(np.repeat(rgb, tile, axis=0), tile, axis=1)[:height, :width]
 
 
 def run(p: Params, machine: Machine, level: str) -> FrameResult:
+    """DS, C and Light costed on ``machine``, with the timeline of both kicks on Xbox 360."""
     per_draw = lights_per_draw(machine, p.light_type)
     frame = FrameResult(NAME, machine, level, asdict(p), [], [], {}, {})
+    gb = gbuffer(p.scene, p.width, p.height)
+    ds_eps, cls = classification(p.scene, p.width, p.height)
+    cull_ep, cul = culling(p.scene, p.light_type, p.lights_per_tile, p.width, p.height)
+    evaluated = list(ds_eps) + ([cull_ep] if cull_ep is not None else [])
+    frame.passes, frame.listings = cost_passes(machine, evaluated, level)
+    counts = cul.lights_per_tile().reshape(cls.zmin.shape) if cul.visible.size else np.zeros(cls.zmin.shape, int)
+    frame.images.update({"light_count": light_count_heatmap(counts, gb.width, gb.height, TILE_PX),
+                         "classification": classification_image(cls, gb.width, gb.height, TILE_PX)})
+    if cull_ep is None and p.lights_per_tile > 0:
+        saved = 0.0
+        if machine.gpu == "xenos":  # the draw would shade no pixel; its resolve is what is saved
+            fmt = get_format(tiled_classify.CULL_FORMAT)
+            saved = cost_resolve(machine, "cull", cul.columns, cls.tiles, fmt, fmt, level).ms
+        frame.left_out.append(LeftOut("light culling", "every tile is sky: no tile to cull against",
+                                      saved))
     if p.lights_per_tile == 0:
-        frame.left_out.append(LeftOut("lighting draws", "no lights in any tile", 0.0))
-        return frame
-    images, done = evaluate(p, per_draw)
-    frame.images.update(images)
-    all_tiles, frame.listings = cost_passes(machine, done, level)
-    if not p.skip_sky_tiles:
-        frame.passes = all_tiles
-        return frame
-    sky = gbuffer(p.scene, p.width, p.height).sky
-    lit = hiz.surviving_pixels(~sky, TILE_PX, TILE_PX)
-    frame.passes, _ = cost_passes(machine, [restrict(ep, lit) for ep in done], level)
-    rejected, tiles = hiz.tiles_rejected(~sky, TILE_PX, TILE_PX)
-    saved = machine.clk_to_ms(sum(q.total_clk for q in all_tiles) - sum(q.total_clk for q in frame.passes))
-    frame.left_out.append(LeftOut(f"lighting of {rejected} of {tiles} tiles",
-                                  "all sky: classification marks them, no draw is issued", saved))
+        frame.left_out.append(LeftOut("light culling and lighting draws", "no lights", 0.0))
+    else:
+        frame.passes += _lighting(p, machine, level, per_draw, cls, frame)
+    if machine.gpu == "xenos":
+        _timelines(p, frame, cls, cul, per_draw)
     return frame
 
 
-def metric(frame: FrameResult, name: str) -> float:
-    return frame.total_ms
+def _lighting(p: Params, machine: Machine, level: str, per_draw: int, cls, frame: FrameResult):
+    images, done = evaluate(p, per_draw)
+    frame.images.update(images)
+    all_tiles, listings = cost_passes(machine, done, level)
+    frame.listings.update(listings)
+    if not p.skip_sky_tiles:
+        return all_tiles
+    sky = gbuffer(p.scene, p.width, p.height).sky
+    lit = hiz.surviving_pixels(~sky, TILE_PX, TILE_PX)
+    passes, _ = cost_passes(machine, [restrict(ep, lit) for ep in done], level)
+    rejected, tiles = hiz.tiles_rejected(~sky, TILE_PX, TILE_PX)
+    saved = machine.clk_to_ms(sum(q.total_clk for q in all_tiles) - sum(q.total_clk for q in passes))
+    frame.left_out.append(LeftOut(f"lighting of {rejected} of {tiles} tiles",
+                                  "all sky: classification marks them, no draw is issued", saved))
+    return passes
 
+
+def _timelines(p: Params, frame: FrameResult, cls, cul, per_draw: int) -> None:
+    sky_free = int((~cls.sky_tiles).sum())
+    lit_tiles = sky_free if p.skip_sky_tiles else cls.tiles
+    jobs = tiled_cpu.cpu_jobs(cls.tiles, sky_free, cls.tiles * cul.columns,
+                              [p.lights_per_tile] * lit_tiles, per_draw,
+                              shaders.CONSTS_PER_LIGHT[p.light_type], p.lights_per_tile, p.constants)
+    clk = {stage: sum(q.total_clk for q in frame.passes if q.name.startswith(prefix))
+           for stage, prefix in STAGES.items()}
+    frame.timelines.update(tiled_cpu.frame_timelines(
+        clk["classification_ms"], clk["cull_ms"], clk["lighting_ms"], cls.readback_bytes,
+        cul.readback_bytes, jobs))
+    frame.notes["cpu_jobs"] = asdict(jobs)
+
+
+def metric(frame: FrameResult, name: str) -> float:
+    if name == "total_ms":
+        return frame.total_ms
+    return metric_ms(frame, STAGES[name])
+
+
+def metric_ms(frame: FrameResult, prefix: str) -> float:
+    return frame.machine.clk_to_ms(sum(q.total_clk for q in frame.passes if q.name.startswith(prefix)))
+
+
+def metric_steps(frame: FrameResult, name: str):
+    """The steps a metric sums (for the row's bottleneck)."""
+    prefix = STAGES.get(name, "")
+    return [s for q in frame.passes if q.name.startswith(prefix) for s in q.steps]

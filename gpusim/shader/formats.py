@@ -62,6 +62,8 @@ FORMATS: dict[str, Format] = {
         Format("G16R16F", 2, 32, 32, "float16"),
         Format("A16B16G16R16F", 4, 64, 64, "float16"),
         Format("R32F", 1, 32, 32, "float32"),
+        Format("G32R32F", 2, 64, 64, "float32"),
+        Format("A32B32G32R32F", 4, 128, 128, "float32"),
         Format("D24S8", 1, 32, 32, "unorm24"),
     )
 }

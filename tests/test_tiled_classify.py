@@ -1,0 +1,191 @@
+"""Classification (DS), GPU light culling (C), the CPU jobs and the frame timeline of tiled
+deferred shading, against brute-force references on real G-buffers."""
+import json
+import math
+
+import numpy as np
+import pytest
+
+from gpusim.cli import main
+from gpusim.machines import load_machine
+from gpusim.params import make_params
+from gpusim.shader.formats import get_format
+from passes import tiled_classify as tc
+from passes import tiled_classify_shaders as shaders
+from passes import tiled_cpu
+from passes import tiled_deferred as td
+
+X360 = load_machine("x360")
+TILE = td.TILE_PX
+
+
+def reference_classification(gb, tile: int):
+    """Per tile, straight from the full-resolution G-buffer: min D24 depth, max over geometry
+    (0 when all sky), the material channels present and sky."""
+    d24 = get_format("D24S8").round_trip(gb.depth()[..., None].astype(np.float32))[..., 0]
+    ids = np.minimum(gb.material, shaders.MATERIAL_CHANNELS - 1)
+    ty, tx = -(-gb.height // tile), -(-gb.width // tile)
+    zmin, zmax = np.zeros((ty, tx), np.float32), np.zeros((ty, tx), np.float32)
+    bits = np.zeros((ty, tx, 4), bool)
+    for j in range(ty):
+        for i in range(tx):
+            blk = (slice(j * tile, (j + 1) * tile), slice(i * tile, (i + 1) * tile))
+            z, sky, m = d24[blk], gb.sky[blk], ids[blk]
+            zmin[j, i] = z.min()
+            zmax[j, i] = z[~sky].max() if (~sky).any() else 0.0
+            for c in np.unique(m[~sky]):
+                bits[j, i, c] = True
+            bits[j, i, 3] = sky.any()
+    return bits, zmin, zmax
+
+
+@pytest.mark.parametrize("scene,size", [("boxes", (0, 0)), ("foliage", (200, 120)),
+                                        ("corridor", (333, 97)), ("empty", (64, 64))])
+def test_classification_matches_the_full_resolution_reference_exactly(scene, size):
+    """Five halvings with manual bilinear taps give each tile exactly the min/max and material
+    set of its 32x32 block, at 720p and at sizes that are not a multiple of 32 (the clamped edge
+    taps repeat texels already in the tile). float32 holds every D24 code, so equality is exact."""
+    gb = td.gbuffer(scene, *size)
+    _, cls = tc.evaluate_classification(gb, TILE)
+    bits, zmin, zmax = reference_classification(gb, TILE)
+    assert cls.zmin.shape == (-(-gb.height // TILE), -(-gb.width // TILE))
+    np.testing.assert_array_equal(cls.bits, bits)
+    np.testing.assert_array_equal(cls.zmin, zmin)
+    np.testing.assert_array_equal(cls.zmax, zmax)
+
+
+def test_classification_passes_halve_to_one_pixel_per_tile():
+    assert tc.pass_sizes(1280, 720, 32) == [(640, 360), (320, 180), (160, 90), (80, 45), (40, 23)]
+    eps, cls = td.classification("boxes", 0, 0)
+    assert cls.tiles == 920 and len(eps) == 5
+    assert all([t.format.name for t in ep.run.draw.targets] == ["A8R8G8B8", "G32R32F"] for ep in eps)
+    f = td.run(make_params(td.Params, td.EVERY_TILE), X360, "vector")
+    resolves = [s for q in f.passes if q.name.startswith("classify_") for s in q.steps if s.kind == "resolve"]
+    assert len(resolves) == 10  # both MRTs, every pass
+    assert cls.readback_bytes == 920 * (4 + 8)
+
+
+def view_positions(gb):
+    cam = gb.camera
+    z = gb.view_depth()
+    v, u = np.mgrid[0:gb.height, 0:gb.width]
+    ndc_x = (u + 0.5) / gb.width * 2 - 1
+    ndc_y = 1 - (v + 0.5) / gb.height * 2
+    return np.stack([ndc_x * z / cam.x_scale, ndc_y * z / cam.y_scale, z], axis=-1)
+
+
+def random_spheres(gb, n, seed=3):
+    rng = np.random.default_rng(seed)
+    P = view_positions(gb)[~gb.sky]
+    centres = P[rng.integers(0, len(P), n)] + rng.normal(0, 0.5, (n, 3))
+    return np.c_[centres, rng.uniform(0.2, 2.5, n)].astype(np.float32)
+
+
+@pytest.mark.parametrize("scene", ["boxes", "corridor"])
+def test_culling_is_conservative_and_matches_a_brute_force_plane_test(scene):
+    """Every light whose sphere holds a visible pixel's position is marked for that pixel's
+    tile (no light is lost), and the shader's answer is the plane test done in float64."""
+    gb = td.gbuffer(scene, 320, 192)
+    _, cls = tc.evaluate_classification(gb, TILE)
+    planes = tc.mini_frusta(cls, gb.camera, gb.width, gb.height)
+    spheres = random_spheres(gb, 37)
+    _, cul = tc.evaluate_culling(planes, cls.sky_tiles, spheres)
+    d = np.einsum("tpk,lk->tlp", planes[..., :3].astype(np.float64), spheres[:, :3].astype(np.float64))
+    d = d + planes[None, :, :, 3].transpose(1, 0, 2) + spheres[None, :, 3:4]
+    ref = (d >= 0).all(axis=-1) & ~cls.sky_tiles.reshape(-1)[:, None]
+    margin = np.abs(d).min(axis=-1) > 1e-3
+    np.testing.assert_array_equal(cul.visible[margin], ref[margin])
+    P = view_positions(gb)
+    tx = cls.zmin.shape[1]
+    for k, (x, y, z, r) in enumerate(spheres):
+        inside = (np.linalg.norm(P - (x, y, z), axis=-1) < r * 0.999) & ~gb.sky
+        vs, us = np.nonzero(inside)
+        tiles = np.unique((vs // TILE) * tx + us // TILE)
+        assert cul.visible[tiles, k].all(), f"light {k} lost in a tile it lights"
+    assert 0 < cul.visible.sum() < cul.visible.size
+
+
+def test_a_light_covering_the_screen_reaches_every_sky_free_tile():
+    gb = td.gbuffer("boxes", 320, 192)
+    _, cls = tc.evaluate_classification(gb, TILE)
+    planes = tc.mini_frusta(cls, gb.camera, gb.width, gb.height)
+    _, cul = tc.evaluate_culling(planes, cls.sky_tiles, np.array([[0, 0, 5, 1e4]], np.float32))
+    np.testing.assert_array_equal(cul.visible[:, 0], ~cls.sky_tiles.reshape(-1))
+
+
+def test_ten_thousand_lights_cull_with_sensible_costs():
+    gb = td.gbuffer("boxes", 160, 96)
+    eps, cls = tc.evaluate_classification(gb, TILE)
+    planes = tc.mini_frusta(cls, gb.camera, gb.width, gb.height)
+    spheres = random_spheres(gb, 10_000)
+    ep, cul = tc.evaluate_culling(planes, cls.sky_tiles, spheres)
+    assert cul.columns == 2500 and cul.visible.shape == (15, 10_000)
+    assert cul.readback_bytes == 15 * 2500 * 4
+    from gpusim.pipeline import cost_pass
+
+    few, _ = tc.evaluate_culling(planes, cls.sky_tiles, spheres[:8])
+    big, small = cost_pass(X360, ep, "vector"), cost_pass(X360, few, "vector")
+    assert math.isfinite(X360.clk_to_ms(big.total_clk)) and big.total_clk > 100 * small.steps[0].total_clk
+
+
+def test_every_light_count_and_all_sky_run_without_error():
+    for n in (0, 1, 130):
+        f = td.run(make_params(td.Params, {"width": 64, "height": 64, "lights_per_tile": n}), X360, "vector")
+        assert math.isfinite(f.total_ms) and set(f.timelines) == set(tiled_cpu.KICKS)
+    sky = td.run(make_params(td.Params, {"scene": "empty", "width": 64, "height": 64}), X360, "vector")
+    assert td.metric(sky, "classification_ms") > 0 and td.metric(sky, "lighting_ms") == 0
+
+
+def test_memexport_starts_the_cpu_jobs_earlier_than_a_callback():
+    f = td.run(make_params(td.Params, {"width": 160, "height": 96}), X360, "vector")
+    mem, cb = f.timelines["memexport"], f.timelines["callback"]
+    gain = cb.task("Frustums").start_tick - mem.task("Frustums").start_tick
+    from gpusim.timeline import CALLBACK_LATENCY_NS, MEMEXPORT_TOKEN_LATENCY_NS
+
+    assert gain == mem.clocks.ns_to_tick(CALLBACK_LATENCY_NS - MEMEXPORT_TOKEN_LATENCY_NS)
+    assert mem.frame_tick < cb.frame_tick
+    ds_clk = sum(q.total_clk for q in f.passes if q.name.startswith("classify_"))
+    assert mem.task("DS").end_tick == ds_clk * mem.clocks.ticks_per_clk("gpu")
+
+
+def test_constant_copies_cost_the_cpu_more_than_constant_buffer_pointers():
+    base = {"width": 160, "height": 96}
+    ptr = td.run(make_params(td.Params, base), X360, "vector")
+    cpy = td.run(make_params(td.Params, {**base, "constants": "copy"}), X360, "vector")
+    assert cpy.notes["cpu_jobs"]["parse_clk"] > ptr.notes["cpu_jobs"]["parse_clk"]
+    assert cpy.total_clk == ptr.total_clk  # the GPU's work is the same
+
+
+def test_run_out_writes_timeline_trace_heatmap_and_lit_image(tmp_path, capsys):
+    rc = main(["run", "tiled_deferred", "--machine", "x360", "--set", "width=160", "--set", "height=96",
+               "--out", str(tmp_path)])
+    assert rc == 0
+    names = {p.name for p in tmp_path.iterdir()}
+    for kick in tiled_cpu.KICKS:
+        assert f"tiled_deferred_timeline_{kick}.png" in names
+        trace = json.loads((tmp_path / f"tiled_deferred_timeline_{kick}.trace.json").read_text())
+        assert {e["name"] for e in trace["traceEvents"] if e.get("ph") == "X"} >= {"DS", "C", "Light"}
+    assert {"tiled_deferred_light_count.png", "tiled_deferred_lit.png",
+            "tiled_deferred_classification.png"} <= names
+    assert "timeline (memexport)" in capsys.readouterr().out
+
+
+@pytest.mark.xfail(strict=True, reason="DS costs 1.01 ms against 1.35 (-25%): 5 halvings with "
+                   "manual bilinear taps and 10 resolves; see issue 4's note")
+def test_classification_within_10_percent():
+    from gpusim.reproduce import predict_rows
+
+    (row,) = predict_rows(ids=["tiled_lighting.classification.x360.total_ms"])
+    assert abs(row.error_pct) <= 10
+
+
+@pytest.mark.slow
+def test_ten_thousand_lights_in_a_tile_spill_into_draws_and_cost_in_proportion():
+    base = {"width": 32, "height": 32, "skip_sky_tiles": False}
+    many = td.run(make_params(td.Params, {**base, "lights_per_tile": 10_000}), X360, "vector")
+    eight = td.run(make_params(td.Params, {**base, "lights_per_tile": 8}), X360, "vector")
+    per = td.lights_per_draw(X360, "point")
+    assert many.notes["cpu_jobs"]["draws"] == math.ceil(10_000 / per)
+    ratio = td.metric(many, "lighting_ms") / (td.metric(eight, "lighting_ms") * 10_000 / 8)
+    assert 0.7 < ratio < 1.1  # the loop dominates; each draw's prologue is paid once per draw
+    assert np.isfinite(many.images["lit"]).all()
