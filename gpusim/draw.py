@@ -49,6 +49,7 @@ class Draw:
     targets: list[RenderTarget]
     coverage: Coverage
     dest: dict[int, np.ndarray] = field(default_factory=dict)  # what blended targets held before
+    viewport: tuple[int, int, int, int] | None = None  # (x0, y0, screen w, screen h) of a sub-rectangle
 
 
 @dataclass
@@ -81,10 +82,13 @@ class DrawCost:
     counts: dict[str, float] = field(default_factory=dict)
 
 
-def run_draw(draw: Draw) -> DrawRun:
-    trace = trace_shader(draw.name, draw.shader, draw.textures, **draw.params)
+def run_draw(draw: Draw, trace: ir.Trace | None = None, programs: dict | None = None) -> DrawRun:
+    """Evaluate and trace ``draw``. Draws of one shader whose constants alone differ (a tile's
+    lights) may pass the ``trace`` of the first and share its scheduled ``programs``."""
+    if trace is None:
+        trace = trace_shader(draw.name, draw.shader, draw.textures, **draw.params)
     sh = eval_shader(draw.name, draw.shader, draw.textures, draw.texels,
-                     draw.coverage.width, draw.coverage.height, **draw.params)
+                     draw.coverage.width, draw.coverage.height, draw.viewport, **draw.params)
     outs = {}
     for i, rt in enumerate(draw.targets):
         if i in sh.outputs:
@@ -95,7 +99,25 @@ def run_draw(draw: Draw) -> DrawRun:
             if draw.coverage.mask is not None and i in draw.dest:
                 data = np.where(draw.coverage.mask[..., None], data, draw.dest[i])
             outs[i] = rt.format.round_trip(data)
-    return DrawRun(draw, trace, outs, sh.fetch_coords, a0_indices=sh.a0_indices)
+    return DrawRun(draw, trace, outs, sh.fetch_coords, programs={} if programs is None else programs,
+                   a0_indices=sh.a0_indices)
+
+
+def sum_costs(name: str, costs: list[DrawCost], machine: Machine, level: str) -> DrawCost:
+    """Many draws as one record: busy, stall and total clocks and pixels summed (the draws run
+    one after another); the bottleneck is the one that set the most clocks."""
+    busy: dict[str, int] = {}
+    by_bottleneck: dict[str, int] = {}
+    for c in costs:
+        for k, v in c.busy_clk.items():
+            busy[k] = busy.get(k, 0) + v
+        by_bottleneck[c.bottleneck] = by_bottleneck.get(c.bottleneck, 0) + c.total_clk
+    total = sum(c.total_clk for c in costs)
+    bottleneck = max(by_bottleneck, key=by_bottleneck.get) if total else "none"
+    kind = costs[0].kind if costs else "shader"
+    return DrawCost(name, kind, machine.name, level, busy, sum(c.stall_clk for c in costs), total,
+                    bottleneck, machine.clk_to_ms(total), sum(c.pixels for c in costs),
+                    {"draws": len(costs)})
 
 
 def schedule(trace: ir.Trace, machine: Machine):
@@ -160,8 +182,19 @@ def _fetch_lanes_clk(machine: Machine, run: DrawRun, fetch_ops, level: str, lane
         if parts:
             mem_bytes += int(np.unique(np.concatenate(parts)).size) * line_bytes
         else:
-            mem_bytes += texture.texture_bytes(run.draw.textures[name])
+            mem_bytes += footprint_bytes(run.draw, run.draw.textures[name])
     return clk, mem_bytes
+
+
+def footprint_bytes(draw: Draw, tex: ir.TextureBinding) -> int:
+    """Compulsory bytes of ``tex`` for a draw without real addresses: the whole texture for a
+    full-screen draw, the share of the screen the draw covers for a draw over a viewport
+    rectangle (a tile's quad reads its tile's texels, not the screen's)."""
+    full = texture.texture_bytes(tex)
+    if draw.viewport is None:
+        return full
+    screen = max(1, draw.viewport[2] * draw.viewport[3])
+    return math.ceil(full * min(1.0, draw.coverage.pixels / screen))
 
 
 def _waterfall_clk(m: Machine, run: DrawRun, prog) -> int:
@@ -214,7 +247,7 @@ def _cost_xenos(m: Machine, run: DrawRun, level: str) -> DrawCost:
         lanes = m["simd_count"] * m["simd_lanes"]
         alu_clk = math.ceil(pixels * alu_ops / (2 * lanes))
         tex_clk = math.ceil(pixels * fetches / m["tex_filtered_per_clk"])
-        tex_bytes = sum(texture.texture_bytes(t) for t in d.textures.values())
+        tex_bytes = sum(footprint_bytes(d, t) for t in d.textures.values())
         mem = memory.memory_clk({"texture": tex_bytes}, m.bytes_per_clk("mem_gbps"), {})
         busy = {"alu": alu_clk, "texture": tex_clk, "rop": fill, "memory": mem}
         return finish(d.name, "shader", m, level, busy, 0, pixels,
@@ -249,7 +282,7 @@ def _cost_rsx(m: Machine, run: DrawRun, level: str) -> DrawCost:
         alu_ops, fetches = _raw_counts(run.trace)
         alu_clk = math.ceil(pixels * alu_ops / (2 * 4 * pipes))
         tex_clk = math.ceil(pixels * fetches / m["tex_filtered_per_clk"])
-        tex_bytes = sum(texture.texture_bytes(t) for t in d.textures.values())
+        tex_bytes = sum(footprint_bytes(d, t) for t in d.textures.values())
         mem = memory.memory_clk({"texture": tex_bytes, "colour": rt_bytes}, m.bytes_per_clk("mem_gbps"), {})
         busy = {"shader_units": alu_clk, "texture": tex_clk, "rop": fill, "memory": mem}
         return finish(d.name, "shader", m, level, busy, 0, pixels,

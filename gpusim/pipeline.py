@@ -11,7 +11,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from gpusim.draw import DrawRun, cost_draw, cost_resolve, program
+from gpusim.draw import DrawRun, RenderTarget, cost_draw, cost_resolve, program, sum_costs
 from gpusim.frame import PassCost
 from gpusim.machines import Machine
 from gpusim.units.coverage import Coverage
@@ -47,3 +47,36 @@ def cost_passes(machine: Machine, evaluated, level: str) -> tuple[list[PassCost]
     passes = [cost_pass(machine, ep, level) for ep in evaluated]
     listings = {ep.name: program(ep.run, machine).listing() for ep in evaluated}
     return passes, listings
+
+
+def split_tiles(ep: EvaluatedPass, tile_px: int, keep: np.ndarray | None = None) -> list[EvaluatedPass]:
+    """One evaluated full-screen draw as the per-tile draws a tiled renderer issues: each a
+    ``tile_px`` quad over its rectangle (edge tiles smaller) with the pixels, fetch coordinates
+    and a0 indices of that rectangle. The trace and scheduled program are shared. ``keep``
+    ((tiles_y, tiles_x) bool) drops the tiles that get no draw."""
+    d, run = ep.run.draw, ep.run
+    W, H = d.coverage.width, d.coverage.height
+    out = []
+    for j in range(-(-H // tile_px)):
+        for i in range(-(-W // tile_px)):
+            if keep is not None and not keep[j, i]:
+                continue
+            ys, xs = slice(j * tile_px, (j + 1) * tile_px), slice(i * tile_px, (i + 1) * tile_px)
+            h, w = min(tile_px, H - j * tile_px), min(tile_px, W - i * tile_px)
+            mask = None if d.coverage.mask is None else d.coverage.mask[ys, xs]
+            draw = replace(d, coverage=Coverage(w, h, mask), viewport=(i * tile_px, j * tile_px, W, H),
+                           targets=[RenderTarget(t.name, t.format, w, h, t.blend) for t in d.targets])
+            tile_run = DrawRun(draw, run.trace, {k: v[ys, xs] for k, v in run.outputs.items()},
+                               [(u[ys, xs], v[ys, xs]) for u, v in run.fetch_coords], run.programs,
+                               {k: [a[ys, xs] for a in runs] for k, runs in run.a0_indices.items()})
+            out.append(replace(ep, run=tile_run))
+    return out
+
+
+def cost_tiled_pass(machine: Machine, ep: EvaluatedPass, tile_px: int, level: str,
+                    keep: np.ndarray | None = None) -> PassCost:
+    """A full-screen draw issued as one draw per tile (``split_tiles``), each costed on its own
+    (its vectors shared out over the SIMDs, its own latency), summed into one step."""
+    tiles = split_tiles(ep, tile_px, keep)
+    costs = [cost_draw(machine, t.run, level) for t in tiles]
+    return PassCost(ep.name, (sum_costs(f"{ep.name} x{len(costs)} tile draws", costs, machine, level),))

@@ -44,25 +44,26 @@ class CpuJobs:
     frustum_clk: int
     parse_clk: int
     draws: int
-    tiles_lit: int
+    tile_lists: int  # (tile, light type) pairs that get draws
     light_refs: int
 
 
-def cpu_jobs(tiles: int, sky_free_tiles: int, cull_texels: int, lights_in_tiles: list[int],
-             per_draw: int, consts_per_light: int, lights_total: int, constants: str) -> CpuJobs:
-    """Job durations from the frame's counts: ``lights_in_tiles`` holds each lit tile's light
-    count (one draw per tile and type, more where the constant store spills)."""
+def cpu_jobs(tiles: int, sky_free_tiles: int, cull_texels: int, lists: list[tuple[int, int, int]],
+             light_consts: int, constants: str) -> CpuJobs:
+    """Job durations from the frame's counts. ``lists`` holds one (light count, lights per draw,
+    float4 constants per light) per tile and light type that gets draws (one draw, more where
+    the constant store spills); ``light_consts`` is the float4 count of every light once."""
     if constants not in CONSTANT_PATHS:
         raise GpusimError(f"unknown constant path {constants!r} (known: {', '.join(CONSTANT_PATHS)})")
     frustum = tiles * READ_CLK_PER_TEXEL + sky_free_tiles * FRUSTUM_CLK_PER_TILE
-    draws = sum(-(-n // per_draw) for n in lights_in_tiles if n > 0)
-    refs = sum(lights_in_tiles)
+    draws = sum(-(-n // per) for n, per, _ in lists if n > 0)
+    refs = sum(n for n, _, _ in lists)
     parse = cull_texels * READ_CLK_PER_TEXEL + refs * REGROUP_CLK_PER_LIGHT + draws * DRAW_CLK
     if constants == "pointer":
-        parse += lights_total * consts_per_light * COPY_CLK_PER_FLOAT4 + draws * POINTER_CLK
+        parse += light_consts * COPY_CLK_PER_FLOAT4 + draws * POINTER_CLK
     else:
-        parse += refs * consts_per_light * COPY_CLK_PER_FLOAT4
-    return CpuJobs(frustum, parse, draws, sum(1 for n in lights_in_tiles if n > 0), refs)
+        parse += sum(n * c for n, _, c in lists) * COPY_CLK_PER_FLOAT4
+    return CpuJobs(frustum, parse, draws, len({i for i, (n, _, _) in enumerate(lists) if n > 0}), refs)
 
 
 def frame_timelines(ds_clk: int, cull_clk: int, light_clk: int, classification_bytes: int,

@@ -20,26 +20,26 @@ Rows: ``tiled_lighting.<type>[_spec].x360.total_ms`` (Light), ``tiled_lighting.c
 """
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import asdict, dataclass, field
 from functools import lru_cache
 
 import numpy as np
 
-from gpusim.draw import Draw, RenderTarget, cost_resolve, run_draw
+from gpusim.draw import Draw, RenderTarget, cost_draw, cost_resolve, program, run_draw
 from gpusim.frame import FrameResult, LeftOut
 from gpusim.machines import Machine
-from gpusim.pipeline import EvaluatedPass, cost_passes, restrict
+from gpusim.pipeline import EvaluatedPass, cost_passes, cost_tiled_pass
 from gpusim.reproduce import Row
 from gpusim.shader.formats import get_format
-from gpusim.shader.ir import TextureBinding
-from gpusim.units import hiz
 from gpusim.units.coverage import Coverage
-from passes import tiled_classify, tiled_cpu
+from passes import tiled_classify, tiled_cpu, tiled_lights
 from passes import tiled_lighting_shaders as shaders
 
 NAME = "tiled_deferred"
 INDEXING = ("aL", "a0")
+LIGHT_SOURCES = ("culled", "every_tile")
 TILE_PX = 32
 EXPOSURE = 4.0  # for the tonemapped picture only (Reinhard, x / (1 + x))
 
@@ -51,9 +51,15 @@ class Params:
                                                        "doc": "point, cone or line lights"})
     specular: bool = field(default=False, metadata={"doc": "the specular permutation"})
     lights_per_tile: int = field(default=8, metadata={"min": 0, "max": 10000,
-                                                      "doc": "lights of the type in every tile"})
+                                                      "doc": "every_tile: lights of the type in every tile"})
     indexing: str = field(default="aL", metadata={
         "choices": INDEXING, "doc": "light constants through aL (waterfall-free) or a0 per pixel"})
+    lights: str = field(default="culled", metadata={
+        "choices": LIGHT_SOURCES,
+        "doc": "culled: the scene's lights (plus extra_lights), each tile lit by what culling finds; "
+               "every_tile: the talk's scenario, lights_per_tile lights of light_type in every tile"})
+    extra_lights: int = field(default=0, metadata={"min": 0, "max": 100000,
+                                                   "doc": "culled: random lights of light_type added"})
     skip_sky_tiles: bool = field(default=True, metadata={
         "doc": "tiles the classification finds all sky get no lighting draw"})
     constants: str = field(default="pointer", metadata={
@@ -63,7 +69,7 @@ class Params:
     height: int = field(default=0, metadata={"min": 0, "max": 4096, "doc": "frame height (0: the scene's)"})
 
 
-EVERY_TILE = {"skip_sky_tiles": False}  # the talk's scenario: 8 lights in every tile
+EVERY_TILE = {"lights": "every_tile", "skip_sky_tiles": False}  # the talk's scenario: 8 in every tile
 ROWS: list[Row] = [
     Row("tiled_lighting.point.x360.total_ms", EVERY_TILE, "x360", "lighting_ms"),
     Row("tiled_lighting.point_spec.x360.total_ms", {**EVERY_TILE, "specular": True}, "x360",
@@ -102,7 +108,7 @@ def tile_lights(scene_lights, kind: str, count: int, seed: int = 5) -> list[dict
             pos, color, radius = rng.uniform(-3, 3, 3), np.ones(3), 4.0
             direction, angle, end = (0.0, -1.0, 0.0), 35.0, tuple(pos + (1.0, 0.0, 0.0))
         jitter = rng.uniform(-0.3, 0.3, 3) if i >= len(own) else np.zeros(3)
-        out.append({"position": pos + jitter, "color": color, "radius": radius,
+        out.append({"kind": kind, "position": pos + jitter, "color": color, "radius": radius,
                     "direction": direction, "angle_deg": angle, "end": np.asarray(end) + jitter})
     return out
 
@@ -138,12 +144,12 @@ def view_lights(scene_name: str, kind: str, count: int, width: int, height: int)
     return tuple(out)
 
 
-def culling_spheres(kind: str, lights) -> np.ndarray:
+def culling_spheres(lights) -> np.ndarray:
     """(n, 4) float32 view-space bounding spheres: a line light's sphere holds its whole segment."""
     rows = []
     for lt in lights:
         c, r = np.asarray(lt["position"], float), float(lt["radius"])
-        if kind == "line":
+        if lt["kind"] == "line":
             e = np.asarray(lt["end"], float)
             c, r = 0.5 * (c + e), r + 0.5 * float(np.linalg.norm(e - c))
         rows.append([*c, r])
@@ -157,49 +163,113 @@ def classification(scene_name: str, width: int, height: int):
 
 
 @lru_cache(maxsize=8)
-def culling(scene_name: str, kind: str, count: int, width: int, height: int):
+def scene_lights(scene_name: str, width: int, height: int, extra: int, extra_kind: str,
+                 seed: int = 11) -> tuple[dict, ...]:
+    """The scene's own lights in view space, plus ``extra`` random lights of ``extra_kind``
+    spread over the view frustum (seeded), for the culled mode."""
+    from gpusim.scene.format import load_scene
+
+    cam = gbuffer(scene_name, width, height).camera
+    out = []
+    for lt in load_scene(scene_name).lights:
+        out += [dict(d, kind=lt.kind) for d in tile_lights([lt], lt.kind, 1)]
+    own = [dict(d, **_to_view(d, cam)) for d in out]
+    rng = np.random.default_rng(seed)
+    far = min(cam.far, 40.0)
+    for _ in range(extra):
+        z = rng.uniform(max(cam.near, 0.5), far)
+        x, y = rng.uniform(-1, 1) * z / cam.x_scale, rng.uniform(-1, 1) * z / cam.y_scale
+        pos = np.array([x, y, z])
+        d = rng.normal(size=3)
+        own.append({"kind": extra_kind, "position": pos, "color": rng.uniform(0.2, 1.0, 3),
+                    "radius": float(rng.uniform(0.5, 3.0)), "direction": d / np.linalg.norm(d),
+                    "angle_deg": 35.0, "end": pos + rng.uniform(-1, 1, 3)})
+    return tuple(own)
+
+
+def _to_view(lt: dict, cam) -> dict:
+    vp = _view(np.array([lt["position"], lt["end"]]), cam)
+    vd = np.asarray(cam.view_matrix, float)[:3, :3] @ np.asarray(lt["direction"], float)
+    return {"position": vp[0], "end": vp[1], "direction": vd}
+
+
+def _light_key(p: Params) -> tuple:
+    """What decides a frame's light list (the parameters the other mode ignores are dropped)."""
+    if p.lights == "every_tile":
+        return (p.scene, p.width, p.height, p.lights, p.light_type, p.lights_per_tile, 0)
+    return (p.scene, p.width, p.height, p.lights, p.light_type, 0, p.extra_lights)
+
+
+def frame_lights(p: Params) -> tuple[dict, ...]:
+    """The view-space lights the frame culls (and, culled, lights)."""
+    return _frame_lights(*_light_key(p))
+
+
+@lru_cache(maxsize=8)
+def _frame_lights(scene_name, width, height, mode, kind, count, extra) -> tuple[dict, ...]:
+    if mode == "every_tile":
+        return view_lights(scene_name, kind, count, width, height)
+    return scene_lights(scene_name, width, height, extra, kind)
+
+
+def culling(p: Params):
     """C evaluated on the CPU-built mini-frusta: its pass (or None without lights) and result."""
+    return _culling(*_light_key(p))
+
+
+@lru_cache(maxsize=8)
+def _culling(scene_name, width, height, mode, kind, count, extra):
     gb = gbuffer(scene_name, width, height)
     _, cls = classification(scene_name, width, height)
     planes = tiled_classify.mini_frusta(cls, gb.camera, gb.width, gb.height)
-    spheres = culling_spheres(kind, view_lights(scene_name, kind, count, width, height))
-    return tiled_classify.evaluate_culling(planes, cls.sky_tiles, spheres)
+    lights = _frame_lights(scene_name, width, height, mode, kind, count, extra)
+    return tiled_classify.evaluate_culling(planes, cls.sky_tiles, culling_spheres(lights))
 
 
 @lru_cache(maxsize=16)
 def _evaluate(p: Params, per_draw: int):
+    """every_tile: the tiles' draws as one full-screen draw per constant-store load."""
     from gpusim.scene.format import load_scene
 
-    scene = load_scene(p.scene)
     gb = gbuffer(p.scene, p.width, p.height)
-    cam = gb.camera
-    W, H = gb.width, gb.height
-    tan_y = math.tan(0.5 * cam.fov_y_rad)
+    inp = tiled_lights.gbuffer_inputs(gb)
     view = view_lights(p.scene, p.light_type, p.lights_per_tile, p.width, p.height)
-    alb = np.concatenate([gb.albedo, np.full((H, W, 1), 0.3, np.float32)], axis=-1)
-    nrm = np.concatenate([gb.normal_view * 0.5 + 0.5, np.ones((H, W, 1), np.float32)], axis=-1)
-    fmt = {k: get_format(f) for k, f in (("depth", "D24S8"), ("normal", "A8R8G8B8"),
-                                          ("albedo", "A8R8G8B8"))}
-    tex = {k: TextureBinding(k, f, W, H) for k, f in fmt.items()}
-    texels = {"depth": fmt["depth"].round_trip(gb.depth()[..., None]),
-              "normal": fmt["normal"].round_trip(nrm), "albedo": fmt["albedo"].round_trip(alb)}
-    hdr = np.zeros((H, W, 3), np.float32)
+    hdr = np.zeros((inp.height, inp.width, 3), np.float32)
     done = []
     for k in range(0, len(view), per_draw):
         chunk = list(view[k:k + per_draw])
         sp = {"kind": p.light_type, "specular": p.specular, "count": len(chunk),
-              "constants": shaders.light_constants(p.light_type, chunk), "kz": cam.kZ, "kw": cam.kW,
-              "tan_half": (tan_y * cam.aspect, tan_y), "indexing": p.indexing}
+              "constants": shaders.light_constants(p.light_type, chunk), "kz": inp.kz, "kw": inp.kw,
+              "tan_half": inp.tan_half, "indexing": p.indexing}
         name = f"light_{p.light_type}{'_spec' if p.specular else ''}_{k // per_draw}"
-        draw = Draw(name, shaders.light, sp, tex, texels,
-                    [RenderTarget("hdr", get_format("A16B16G16R16F"), W, H)], Coverage(W, H))
+        draw = Draw(name, shaders.light, sp, inp.textures, inp.texels,
+                    [RenderTarget("hdr", get_format(tiled_lights.HDR_FORMAT), inp.width, inp.height)],
+                    Coverage(inp.width, inp.height))
         run = run_draw(draw)
         hdr = hdr + np.where(gb.sky[..., None], 0.0, run.outputs[0][..., :3])
         done.append(EvaluatedPass(name, run, resolve=False))
+    return {"lit": tonemap(hdr, gb, load_scene(p.scene).sky_color)}, tuple(done)
+
+
+@lru_cache(maxsize=8)
+def _evaluate_culled(p: Params, per_draw: tuple[tuple[str, int], ...]):
+    """culled: every tile's own draws, from the culling read-back."""
+    from gpusim.scene.format import load_scene
+
+    gb = gbuffer(p.scene, p.width, p.height)
+    _, cls = classification(p.scene, p.width, p.height)
+    _, cul = culling(p)
+    hdr, draws = tiled_lights.evaluate_tiles(tiled_lights.gbuffer_inputs(gb), list(frame_lights(p)),
+                                             cul.visible, cls.zmin.shape[1], TILE_PX, dict(per_draw),
+                                             p.specular, p.indexing)
+    hdr = np.where(gb.sky[..., None], 0.0, hdr)
+    return {"lit": tonemap(hdr, gb, load_scene(p.scene).sky_color)}, tuple(draws)
+
+
+def tonemap(hdr: np.ndarray, gb, sky_color) -> np.ndarray:
+    """Reinhard ``x / (1 + x)`` after ``EXPOSURE``, the sky in its colour: for the picture only."""
     exposed = hdr * EXPOSURE
-    lit = exposed / (1.0 + exposed)
-    images = {"lit": np.where(gb.sky[..., None], np.asarray(scene.sky_color, np.float32), lit)}
-    return images, tuple(done)
+    return np.where(gb.sky[..., None], np.asarray(sky_color, np.float32), exposed / (1.0 + exposed))
 
 
 def light_count_heatmap(counts: np.ndarray, width: int, height: int, tile: int) -> np.ndarray:
@@ -222,55 +292,101 @@ def classification_image(cls, width: int, height: int, tile: int) -> np.ndarray:
 
 def run(p: Params, machine: Machine, level: str) -> FrameResult:
     """DS, C and Light costed on ``machine``, with the timeline of both kicks on Xbox 360."""
-    per_draw = lights_per_draw(machine, p.light_type)
     frame = FrameResult(NAME, machine, level, asdict(p), [], [], {}, {})
     gb = gbuffer(p.scene, p.width, p.height)
     ds_eps, cls = classification(p.scene, p.width, p.height)
-    cull_ep, cul = culling(p.scene, p.light_type, p.lights_per_tile, p.width, p.height)
+    cull_ep, cul = culling(p)
     evaluated = list(ds_eps) + ([cull_ep] if cull_ep is not None else [])
     frame.passes, frame.listings = cost_passes(machine, evaluated, level)
-    counts = cul.lights_per_tile().reshape(cls.zmin.shape) if cul.visible.size else np.zeros(cls.zmin.shape, int)
+    counts = cul.lights_per_tile().reshape(cls.zmin.shape)
     frame.images.update({"light_count": light_count_heatmap(counts, gb.width, gb.height, TILE_PX),
                          "classification": classification_image(cls, gb.width, gb.height, TILE_PX)})
-    if cull_ep is None and p.lights_per_tile > 0:
+    lights = frame_lights(p)
+    if cull_ep is None and lights:
         saved = 0.0
         if machine.gpu == "xenos":  # the draw would shade no pixel; its resolve is what is saved
             fmt = get_format(tiled_classify.CULL_FORMAT)
             saved = cost_resolve(machine, "cull", cul.columns, cls.tiles, fmt, fmt, level).ms
         frame.left_out.append(LeftOut("light culling", "every tile is sky: no tile to cull against",
                                       saved))
-    if p.lights_per_tile == 0:
+    if not lights:
         frame.left_out.append(LeftOut("light culling and lighting draws", "no lights", 0.0))
+        per_tile = []
+    elif p.lights == "every_tile":
+        frame.passes += _lighting_every_tile(p, machine, level, frame, cls)
+        lit_tiles = int((~cls.sky_tiles).sum()) if p.skip_sky_tiles else cls.tiles
+        per_tile = [(p.light_type, p.lights_per_tile)] * lit_tiles
     else:
-        frame.passes += _lighting(p, machine, level, per_draw, cls, frame)
+        per_tile = _lighting_culled(p, machine, level, frame, cls, cul, lights)
     if machine.gpu == "xenos":
-        _timelines(p, frame, cls, cul, per_draw)
+        _timelines(p, machine, frame, cls, cul, per_tile)
     return frame
 
 
-def _lighting(p: Params, machine: Machine, level: str, per_draw: int, cls, frame: FrameResult):
-    images, done = evaluate(p, per_draw)
+def _lighting_every_tile(p: Params, machine: Machine, level: str, frame: FrameResult, cls):
+    """The talk's scenario: every tile has the same lights, so one full-screen evaluation gives
+    every tile draw's pixels; each tile's draw is still costed on its own, as issued."""
+    images, done = evaluate(p, lights_per_draw(machine, p.light_type))
     frame.images.update(images)
-    all_tiles, listings = cost_passes(machine, done, level)
-    frame.listings.update(listings)
+    frame.listings.update({ep.name: program(ep.run, machine).listing() for ep in done})
+    every = [cost_tiled_pass(machine, ep, TILE_PX, level) for ep in done]
     if not p.skip_sky_tiles:
-        return all_tiles
-    sky = gbuffer(p.scene, p.width, p.height).sky
-    lit = hiz.surviving_pixels(~sky, TILE_PX, TILE_PX)
-    passes, _ = cost_passes(machine, [restrict(ep, lit) for ep in done], level)
-    rejected, tiles = hiz.tiles_rejected(~sky, TILE_PX, TILE_PX)
-    saved = machine.clk_to_ms(sum(q.total_clk for q in all_tiles) - sum(q.total_clk for q in passes))
-    frame.left_out.append(LeftOut(f"lighting of {rejected} of {tiles} tiles",
+        return every
+    passes = [cost_tiled_pass(machine, ep, TILE_PX, level, ~cls.sky_tiles) for ep in done]
+    saved = machine.clk_to_ms(sum(q.total_clk for q in every) - sum(q.total_clk for q in passes))
+    frame.left_out.append(LeftOut(f"lighting of {int(cls.sky_tiles.sum())} of {cls.tiles} tiles",
                                   "all sky: classification marks them, no draw is issued", saved))
     return passes
 
 
-def _timelines(p: Params, frame: FrameResult, cls, cul, per_draw: int) -> None:
+def _lighting_culled(p: Params, machine: Machine, level: str, frame: FrameResult, cls, cul,
+                     lights) -> list[tuple[str, int]]:
+    """The tiles' own draws; left out: dark tiles, absent light types and permutations."""
+    per_draw = tuple((k, lights_per_draw(machine, k)) for k in shaders.LIGHT_TYPES)
+    images, draws = _evaluate_culled(p, per_draw)
+    frame.images.update(images)
+    frame.passes += tiled_lights.cost_tiles(machine, list(draws), level, p.specular)
+    for kind in shaders.LIGHT_TYPES:
+        first = next((d for d in draws if d.kind == kind), None)
+        if first is not None:
+            frame.listings[f"light_{kind}"] = program(first.run, machine).listing()
+    kinds = np.array([lt["kind"] for lt in lights])
+    per_tile = []
+    for t in range(cls.tiles):
+        for kind in shaders.LIGHT_TYPES:
+            n = int(cul.visible[t, kinds == kind].sum())
+            if n:
+                per_tile.append((kind, n))
+    dark = int(((cul.visible.sum(axis=1) == 0) & ~cls.sky_tiles.reshape(-1)).sum())
+    if dark and draws:
+        cheapest = min(cost_draw(machine, d.run, level).total_clk for d in draws[:64])
+        frame.left_out.append(LeftOut(f"lighting of {dark} sky-free tiles", "no light reaches them "
+                                      "(culling read-back): no draw is issued; saved at least one "
+                                      "one-light tile draw each", machine.clk_to_ms(dark * cheapest)))
+    for kind in shaders.LIGHT_TYPES:
+        if kind not in kinds:
+            frame.left_out.append(LeftOut(f"{kind} light draws", f"no {kind} light in the frame", 0.0))
+        elif not any(d.kind == kind for d in draws):
+            frame.left_out.append(LeftOut(f"{kind} light draws", f"no {kind} light reaches a tile", 0.0))
+    present = cls.permutations()
+    names = ("default", "skin", "metallic")
+    for combo in itertools.product((False, True), repeat=len(names)):
+        if any(combo) and combo not in present:
+            label = "+".join(n for n, on in zip(names, combo) if on)
+            frame.left_out.append(LeftOut(f"shader permutation {label}", "no tile holds that "
+                                          "material combination (classification)", 0.0))
+    return per_tile
+
+
+def _timelines(p: Params, machine: Machine, frame: FrameResult, cls, cul,
+               per_tile: list[tuple[str, int]]) -> None:
+    """The frame's CPU jobs from its counts, and its timeline with each kick."""
     sky_free = int((~cls.sky_tiles).sum())
-    lit_tiles = sky_free if p.skip_sky_tiles else cls.tiles
-    jobs = tiled_cpu.cpu_jobs(cls.tiles, sky_free, cls.tiles * cul.columns,
-                              [p.lights_per_tile] * lit_tiles, per_draw,
-                              shaders.CONSTS_PER_LIGHT[p.light_type], p.lights_per_tile, p.constants)
+    consts = shaders.CONSTS_PER_LIGHT
+    draws = [(n, lights_per_draw(machine, kind), consts[kind]) for kind, n in per_tile]
+    lights_consts = sum(consts[lt["kind"]] for lt in frame_lights(p))
+    jobs = tiled_cpu.cpu_jobs(cls.tiles, sky_free, cls.tiles * cul.columns, draws, lights_consts,
+                              p.constants)
     clk = {stage: sum(q.total_clk for q in frame.passes if q.name.startswith(prefix))
            for stage, prefix in STAGES.items()}
     frame.timelines.update(tiled_cpu.frame_timelines(

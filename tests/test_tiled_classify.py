@@ -130,7 +130,8 @@ def test_ten_thousand_lights_cull_with_sensible_costs():
 
 def test_every_light_count_and_all_sky_run_without_error():
     for n in (0, 1, 130):
-        f = td.run(make_params(td.Params, {"width": 64, "height": 64, "lights_per_tile": n}), X360, "vector")
+        f = td.run(make_params(td.Params, {"width": 64, "height": 64, "lights_per_tile": n,
+                                           "lights": "every_tile"}), X360, "vector")
         assert math.isfinite(f.total_ms) and set(f.timelines) == set(tiled_cpu.KICKS)
     sky = td.run(make_params(td.Params, {"scene": "empty", "width": 64, "height": 64}), X360, "vector")
     assert td.metric(sky, "classification_ms") > 0 and td.metric(sky, "lighting_ms") == 0
@@ -149,7 +150,7 @@ def test_memexport_starts_the_cpu_jobs_earlier_than_a_callback():
 
 
 def test_constant_copies_cost_the_cpu_more_than_constant_buffer_pointers():
-    base = {"width": 160, "height": 96}
+    base = {"width": 160, "height": 96, "lights": "every_tile"}
     ptr = td.run(make_params(td.Params, base), X360, "vector")
     cpy = td.run(make_params(td.Params, {**base, "constants": "copy"}), X360, "vector")
     assert cpy.notes["cpu_jobs"]["parse_clk"] > ptr.notes["cpu_jobs"]["parse_clk"]
@@ -181,7 +182,7 @@ def test_classification_within_10_percent():
 
 @pytest.mark.slow
 def test_ten_thousand_lights_in_a_tile_spill_into_draws_and_cost_in_proportion():
-    base = {"width": 32, "height": 32, "skip_sky_tiles": False}
+    base = {"width": 32, "height": 32, "skip_sky_tiles": False, "lights": "every_tile"}
     many = td.run(make_params(td.Params, {**base, "lights_per_tile": 10_000}), X360, "vector")
     eight = td.run(make_params(td.Params, {**base, "lights_per_tile": 8}), X360, "vector")
     per = td.lights_per_draw(X360, "point")
@@ -189,3 +190,51 @@ def test_ten_thousand_lights_in_a_tile_spill_into_draws_and_cost_in_proportion()
     ratio = td.metric(many, "lighting_ms") / (td.metric(eight, "lighting_ms") * 10_000 / 8)
     assert 0.7 < ratio < 1.1  # the loop dominates; each draw's prologue is paid once per draw
     assert np.isfinite(many.images["lit"]).all()
+
+
+def test_culled_lighting_equals_lighting_every_pixel_with_every_light():
+    """The windowed falloff is exactly 0 beyond a light's radius, and culling loses no light
+    (see above), so lighting each tile with its culled list gives the image of lighting every
+    pixel with all the scene's lights, type by type (to fp16 storage and summation order)."""
+    from gpusim.draw import Draw, RenderTarget, run_draw
+    from gpusim.units.coverage import Coverage
+    from passes import tiled_lighting_shaders as ls
+    from passes import tiled_lights
+
+    p = make_params(td.Params, {"width": 192, "height": 128})
+    f = td.run(p, X360, "vector")
+    gb = td.gbuffer("boxes", 192, 128)
+    inp = tiled_lights.gbuffer_inputs(gb)
+    lights = td.frame_lights(p)
+    hdr = np.zeros((128, 192, 3), np.float32)
+    for kind in ls.LIGHT_TYPES:
+        own = [lt for lt in lights if lt["kind"] == kind]
+        if not own:
+            continue
+        sp = {"kind": kind, "specular": False, "count": len(own), "constants": ls.light_constants(kind, own),
+              "kz": inp.kz, "kw": inp.kw, "tan_half": inp.tan_half, "indexing": "aL"}
+        d = Draw(kind, ls.light, sp, inp.textures, inp.texels,
+                 [RenderTarget("hdr", get_format("A16B16G16R16F"), 192, 128)], Coverage(192, 128))
+        hdr += run_draw(d).outputs[0][..., :3]
+    ref = td.tonemap(np.where(gb.sky[..., None], 0.0, hdr), gb, (0, 0, 0))
+    got = np.where(gb.sky[..., None], 0.0, f.images["lit"])
+    np.testing.assert_allclose(got, ref, atol=2e-3)
+    assert {q.name for q in f.passes if q.name.startswith("light_")} == {"light_point", "light_cone", "light_line"}
+
+
+def test_culled_mode_leaves_out_absent_light_types_and_dark_tiles():
+    f = td.run(make_params(td.Params, {"scene": "corridor", "width": 320, "height": 192}), X360, "vector")
+    whats = [lo.what for lo in f.left_out]
+    assert "cone light draws" in whats and "line light draws" in whats
+    assert any(w.startswith("shader permutation") for w in whats)
+    dark = [lo for lo in f.left_out if lo.what.startswith("lighting of") and "sky-free" in lo.what]
+    assert all(lo.saved_ms > 0 for lo in dark)
+    issued = sum(s.counts["draws"] for q in f.passes if q.name.startswith("light_") for s in q.steps)
+    assert f.notes["cpu_jobs"]["draws"] == issued > 0  # the CPU job builds exactly the draws costed
+
+
+def test_ten_thousand_scene_lights_are_culled_and_lit_without_error():
+    f = td.run(make_params(td.Params, {"width": 96, "height": 64, "extra_lights": 10_000}), X360, "vector")
+    assert math.isfinite(f.total_ms) and np.isfinite(f.images["lit"]).all()
+    cull = next(q for q in f.passes if q.name.startswith("cull_"))
+    assert cull.steps[0].pixels > 0 and f.notes["cpu_jobs"]["light_refs"] > 0

@@ -11,7 +11,7 @@ from gpusim.published import load_published
 from passes import tiled_deferred as td
 from passes import tiled_lighting_shaders as shaders
 
-SMALL = {"width": 160, "height": 96}
+SMALL = {"width": 160, "height": 96, "lights": "every_tile"}
 X360 = load_machine("x360")
 
 
@@ -120,12 +120,9 @@ def test_waterfall_ratio_within_25_percent(rows):
     assert abs(rows["waterfall.lighting.x360.relative_perf"].error_pct) <= 25
 
 
-@pytest.mark.xfail(strict=True, reason="the light loop costs 3.57 ms against 4.0 (-11%); the "
-                   "920 draws' set-up is not modelled yet (issue 4)")
 def test_point_within_10_percent(rows):
     assert abs(rows["tiled_lighting.point.x360.total_ms"].error_pct) <= 10
 
 
-@pytest.mark.xfail(strict=True, reason="6.45 ms against 7.8 (-17%): see issue 4's note")
 def test_point_spec_within_10_percent(rows):
     assert abs(rows["tiled_lighting.point_spec.x360.total_ms"].error_pct) <= 10

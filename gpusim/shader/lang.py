@@ -307,10 +307,12 @@ class TraceBackend(Backend):
 class EvalBackend(Backend):
     """Computes the image: every value is a float32 array of shape (height, width, comps)."""
 
-    def __init__(self, name, textures, texels: dict[str, np.ndarray], width: int, height: int):
+    def __init__(self, name, textures, texels: dict[str, np.ndarray], width: int, height: int,
+                 viewport: tuple[int, int, int, int] | None = None):
         super().__init__(name, textures)
         self.texels = texels
         self.width, self.height = width, height
+        self.viewport = viewport or (0, 0, width, height)
         self.outputs: dict[int, np.ndarray] = {}
         self.fetch_coords: list[tuple[np.ndarray, np.ndarray]] = []
         self.a0_indices: dict[int, list[np.ndarray]] = {}  # read id -> register per pixel, per run
@@ -319,8 +321,12 @@ class EvalBackend(Backend):
         pass
 
     def _uv(self) -> np.ndarray:
-        x = (np.arange(self.width, dtype=np.float32) + 0.5) / np.float32(max(self.width, 1))
-        y = (np.arange(self.height, dtype=np.float32) + 0.5) / np.float32(max(self.height, 1))
+        """Pixel centres in the screen's [0, 1] range: a draw over a ``viewport`` rectangle
+        (x0, y0, screen width, screen height) sees the screen's coordinates, as a quad over one
+        tile does."""
+        x0, y0, sw, sh = self.viewport
+        x = (np.arange(self.width, dtype=np.float32) + np.float32(x0 + 0.5)) / np.float32(max(sw, 1))
+        y = (np.arange(self.height, dtype=np.float32) + np.float32(y0 + 0.5)) / np.float32(max(sh, 1))
         uv = np.empty((self.height, self.width, 2), np.float32)
         uv[..., 0] = x[None, :]
         uv[..., 1] = y[:, None]
@@ -446,12 +452,13 @@ def trace_shader(name: str, shader: Callable, textures: dict[str, TextureBinding
 
 
 def eval_shader(name: str, shader: Callable, textures: dict[str, TextureBinding],
-                texels: dict[str, np.ndarray], width: int, height: int, **params) -> EvalBackend:
+                texels: dict[str, np.ndarray], width: int, height: int,
+                viewport: tuple[int, int, int, int] | None = None, **params) -> EvalBackend:
     """Run ``shader`` on arrays over a ``width`` x ``height`` draw.
 
     Returns the backend: ``outputs`` (exports by target, float32) and ``fetch_coords`` (the
     texel-space coordinates of every fetch, in program order, for the address-level cost).
     """
-    sh = EvalBackend(name, textures, texels, width, height)
+    sh = EvalBackend(name, textures, texels, width, height, viewport)
     shader(sh, **params)
     return sh
