@@ -104,8 +104,9 @@ def run_draw(draw: Draw, trace: ir.Trace | None = None, programs: dict | None = 
 
 
 def sum_costs(name: str, costs: list[DrawCost], machine: Machine, level: str) -> DrawCost:
-    """Many draws as one record: busy, stall and total clocks and pixels summed (the draws run
-    one after another); the bottleneck is the one that set the most clocks."""
+    """Many draws of one shader as one record: busy, stall and total clocks, pixels and vectors
+    summed (the draws run one after another); the bottleneck is the one that set the most
+    clocks; the program's counts are the first draw's."""
     busy: dict[str, int] = {}
     by_bottleneck: dict[str, int] = {}
     for c in costs:
@@ -115,9 +116,13 @@ def sum_costs(name: str, costs: list[DrawCost], machine: Machine, level: str) ->
     total = sum(c.total_clk for c in costs)
     bottleneck = max(by_bottleneck, key=by_bottleneck.get) if total else "none"
     kind = costs[0].kind if costs else "shader"
+    counts = dict(costs[0].counts) if costs else {}  # per-program counts: the draws share a shader
+    for key in ("vectors", "quads"):
+        if key in counts:
+            counts[key] = sum(c.counts.get(key, 0) for c in costs)
+    counts["draws"] = len(costs)
     return DrawCost(name, kind, machine.name, level, busy, sum(c.stall_clk for c in costs), total,
-                    bottleneck, machine.clk_to_ms(total), sum(c.pixels for c in costs),
-                    {"draws": len(costs)})
+                    bottleneck, machine.clk_to_ms(total), sum(c.pixels for c in costs), counts)
 
 
 def schedule(trace: ir.Trace, machine: Machine):

@@ -45,10 +45,10 @@ NOT_MODELLED = [
     "the AO pass runs on sky pixels too (the talk rejects sky only in the composite).",
     "HBAO is modelled branch-free: on a 64-wide vector both sides of a divergent branch run, so "
     "the SDK's early-outs are not credited.",
-    "Tiled lighting: the GPU set-up of the 920 tile draws and the command processor's fetch of "
-    "constants through constant-buffer pointers cost nothing on the GPU. The rows light every "
-    "tile with the same 8 lights (the talk's scenario), so per-tile light lists from the culling "
-    "read-back drive the CPU job and the heatmap, not the lighting draws. One lighting draw per "
+    "Consecutive draws do not overlap on the Xenos SIMDs: each draw's time is its busiest SIMD's "
+    "(this is what makes 920 small tile draws cost 12.5% more than one merged draw).",
+    "Tiled lighting: the GPU set-up of the tile draws and the command processor's fetch of "
+    "constants through constant-buffer pointers cost nothing on the GPU. One lighting draw per "
     "tile and light type (the tile's material combination picks the shader permutation); the "
     "permutations' different costs are not modelled. CPU job durations are per-item model "
     "choices, not measurements. The GPU runs nothing else while the CPU jobs run. RSX fragment "
@@ -360,7 +360,26 @@ def _tiled_sections(out: Path) -> list[str]:
           "and the (min, max) D24 depth (G32R32F, which holds every D24 code exactly), resolving "
           "both after every pass. C tests 4 lights per A8R8G8B8 texel against each sky-free "
           "tile's mini-frustum. Light: 8 lights of one type in every tile (the rows light every "
-          "tile; by default all-sky tiles get no draw), the loop on aL.", ""]
+          "tile; by default all-sky tiles get no draw), the loop on aL, one draw per tile as the "
+          "talk issues them, each costed on its own.", ""]
+    from gpusim.pipeline import cost_passes as _cost
+
+    from gpusim.published import load_published
+
+    pub = load_published()
+    p_pt, p_sp = (pub[f"tiled_lighting.{k}.x360.total_ms"].value for k in ("point", "point_spec"))
+    p_ds = pub["tiled_lighting.classification.x360.total_ms"].value
+    merged = []
+    for spec in (False, True):
+        prm = make_params(td.Params, {**every, "specular": spec})
+        _, done = td.evaluate(prm, td.lights_per_draw(x360, "point"))
+        merged.append(x360.clk_to_ms(sum(q.total_clk for q in _cost(x360, done, MAIN_LEVEL)[0])))
+    md += [f"A 32x32 tile is 16 vectors over 3 SIMDs, so its draw takes 6 vector-times on the "
+           f"busiest SIMD where 16/3 = 5.33 is the average. Costed as one merged full-screen draw "
+           f"instead, the point row would be {merged[0]:.3f} ms ({100 * (merged[0] / p_pt - 1):+.1f}%) "
+           f"and point + spec {merged[1]:.3f} ms ({100 * (merged[1] / p_sp - 1):+.1f}%). That "
+           "difference rests on draws not sharing the SIMDs (a draw's vectors finish before the "
+           "next draw's start), which no public source confirms.", ""]
     base = td.run(make_params(td.Params, every), x360, MAIN_LEVEL)
     md += ["| DS / C step | ms | bottleneck | busy clk |", "|---|---|---|---|"]
     for q in base.passes:
@@ -369,8 +388,8 @@ def _tiled_sections(out: Path) -> list[str]:
                 busy = ", ".join(f"{k} {v}" for k, v in st.busy_clk.items())
                 md.append(f"| {st.name} | {st.ms:.4f} | {st.bottleneck} | {busy} |")
     ds_ms, c_ms = td.metric(base, "classification_ms"), td.metric(base, "cull_ms")
-    md += ["", f"DS with resolves: **{ds_ms:.3f} ms** against the published 1.35 ms "
-           f"({100 * (ds_ms / 1.35 - 1):+.1f}%); the first pass is bound by the 16 GB/s texture "
+    md += ["", f"DS with resolves: **{ds_ms:.3f} ms** against the published {p_ds} ms "
+           f"({100 * (ds_ms / p_ds - 1):+.1f}%); the first pass is bound by the 16 GB/s texture "
            f"client reading the 720p D24 depth and material target once, and the resolves of a "
            f"64bpp min/max target. C: {c_ms:.4f} ms for 8 lights (2 columns x 920 tiles).", "",
            "| shader | ms (x360) | ALU instructions | co-issued | GPRs | bottleneck |",

@@ -7,13 +7,17 @@ into the lighting draws; the light loop on the aL register adds each tile's ligh
 buffer (Light). The CPU jobs start from a MEMEXPORT token or a callback (``tiled_cpu``); the
 frame's timeline is computed for both.
 
-The lighting rows are the talk's scenario: ``lights_per_tile`` lights of one type in every tile,
-one additive draw per tile and light type. A tile's pixel work is then the same whichever tile it
-is, so the tiles' draws are evaluated and costed as one draw over all their pixels; the per-draw
-GPU set-up of the 920 draws is not modelled (no public figure). More lights of a type than the
-constant store holds for one draw spill into more draws (``const_store_ps`` float4 registers less
-those the shader already uses). The culling pass runs on the same light list, and its read-back
-result gives the per-tile light-count heatmap and the CPU parse job's work.
+Lighting is one additive draw per tile and light type (more where the constant store spills:
+``const_store_ps`` float4 registers less those the shader already uses), each costed on its own:
+a 32x32 tile is 16 vectors shared out over the 3 SIMDs, so the busiest SIMD runs 6 where the
+average is 5.33. Two light sources:
+- ``every_tile`` (the rows): the talk's scenario, ``lights_per_tile`` lights of one type in every
+  tile. Every tile then has the same lights, so one full-screen evaluation gives all the tile
+  draws' pixels and is split into them for costing (``gpusim.pipeline.split_tiles``).
+- ``culled`` (the default): the scene's lights (plus ``extra_lights``), each tile lit by the
+  lights its culling read-back lists, each tile draw evaluated with its own lights
+  (``tiled_lights``).
+The per-draw GPU set-up of the draws is not modelled (no public figure).
 
 Rows: ``tiled_lighting.<type>[_spec].x360.total_ms`` (Light), ``tiled_lighting.classification``
 (DS with resolves) and ``waterfall.lighting.x360.relative_perf`` (Light, a0 against aL).
