@@ -1,4 +1,4 @@
-"""The ``gpusim`` command: reproduce, run, list, calibrate, render.
+"""The ``gpusim`` command: reproduce, run, list, calibrate, render, sweep, plot.
 
 Every bad input ends with one line ``gpusim: <what is wrong>`` on stderr and exit status 2.
 """
@@ -148,6 +148,18 @@ def _cmd_render(args) -> int:
     return 0
 
 
+def _cmd_sweep(args) -> int:
+    from gpusim.sweep.command import sweep_main
+
+    return sweep_main(args.spec, args.out, args.workers, args.scheduler, not args.no_progress)
+
+
+def _cmd_plot(args) -> int:
+    from gpusim.sweep.command import plot_main
+
+    return plot_main(args.results, args.x, args.y, args.hue, args.out, args.where)
+
+
 def _prepare_out(path: str) -> Path:
     """Create the output folder and prove it writable before any work is done."""
     out = Path(path)
@@ -198,6 +210,24 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--write", action="store_true", help="write the values into the machine files")
     c.add_argument("--level", choices=LEVELS, default=MAIN_LEVEL)
     c.set_defaults(func=_cmd_calibrate)
+
+    w = sub.add_parser("sweep", help="run a parameter sweep from a TOML spec, resumable")
+    w.add_argument("spec", help="a sweep spec TOML file, or a built-in spec name (ssao_blur_grid, ...)")
+    w.add_argument("--out", metavar="RESULTS", help="results .csv or .parquet (default: NAME.csv); "
+                   "points already in it are skipped")
+    w.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: the CPUs)")
+    w.add_argument("--scheduler", metavar="ADDRESS", help="run on the Dask cluster at ADDRESS instead")
+    w.add_argument("--no-progress", action="store_true", help="no progress bar")
+    w.set_defaults(func=_cmd_sweep)
+
+    pl = sub.add_parser("plot", help="plot a sweep's results column against a parameter (PNG)")
+    pl.add_argument("results", help="a sweep results .csv or .parquet")
+    pl.add_argument("--x", required=True, metavar="PARAM", help="parameter on the x axis")
+    pl.add_argument("--y", default="total_ms", metavar="COLUMN", help="results column (default total_ms)")
+    pl.add_argument("--hue", metavar="PARAM", help="one line (colour) per value of this parameter")
+    pl.add_argument("--where", action="append", metavar="COLUMN=VALUE", help="keep only these points")
+    pl.add_argument("--out", required=True, metavar="PNG", help="the PNG to write")
+    pl.set_defaults(func=_cmd_plot)
     return p
 
 

@@ -1,0 +1,138 @@
+"""Where a sweep crosses the talk's published rows: the crossings, and whether the model orders
+the rows of one table as the published figures do (Kendall's tau).
+
+A point crosses a row when it runs the row's technique on the row's (built-in, unmodified)
+machine with exactly the row's parameters over the defaults; its value is the point's column
+named by the row's metric. Ratio rows (``against``) need a second run and are not crossed.
+Withheld rows have no figure and take no part. A published range counts as its midpoint.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import pandas as pd
+
+
+@dataclass(frozen=True)
+class Crossing:
+    row_id: str
+    point: int
+    level: str
+    model: float
+    published: float | tuple[float, float]
+
+    @property
+    def published_mid(self) -> float:
+        p = self.published
+        return (p[0] + p[1]) / 2 if isinstance(p, tuple) else float(p)
+
+
+@dataclass(frozen=True)
+class RankCheck:
+    """Rows of one table (same table, machine and metric: the variants) at one level."""
+
+    table: str
+    level: str
+    row_ids: tuple[str, ...]
+    model: tuple[float, ...]
+    published: tuple[float, ...]
+    tau: float
+
+    @property
+    def same_order(self) -> bool:
+        return self.tau == 1.0
+
+
+def kendall_tau(x, y) -> float:
+    """Kendall's tau-b of two equally long sequences (ties in either count as neither
+    concordant nor discordant); NaN when either has no two distinct values."""
+    n = len(x)
+    if n != len(y):
+        raise ValueError("kendall_tau: sequences of different lengths")
+    conc = disc = tie_x = tie_y = 0
+    for i in range(n):
+        for j in range(i + 1, n):
+            dx = (x[i] > x[j]) - (x[i] < x[j])
+            dy = (y[i] > y[j]) - (y[i] < y[j])
+            if dx == 0 and dy == 0:
+                tie_x += 1
+                tie_y += 1
+            elif dx == 0:
+                tie_x += 1
+            elif dy == 0:
+                tie_y += 1
+            elif dx == dy:
+                conc += 1
+            else:
+                disc += 1
+    pairs = n * (n - 1) // 2
+    denom = math.sqrt((pairs - tie_x) * (pairs - tie_y))
+    return (conc - disc) / denom if denom else math.nan
+
+
+def _same(a, b) -> bool:
+    if isinstance(b, bool) or isinstance(a, bool):
+        return str(a).lower() == str(b).lower()
+    if isinstance(b, (int, float)) and not isinstance(a, str):
+        try:
+            return float(a) == float(b)
+        except (TypeError, ValueError):
+            return False
+    return str(a) == str(b)
+
+
+def crossings(df: pd.DataFrame, metric: str | None = None) -> list[Crossing]:
+    """Every (point, published row) crossing in a results frame (``metric``: only rows of it)."""
+    from gpusim.params import make_params
+    from gpusim.published import load_published
+    from gpusim.reproduce import all_rows
+
+    if df.empty or "technique" not in df:
+        return []
+    ok = df[df["status"] == "ok"] if "status" in df else df
+    machine_cols = [c for c in ok.columns if c.startswith("machine.")]
+    if machine_cols:
+        ok = ok[ok[machine_cols].isna().all(axis=1)]
+    published = load_published()
+    out = []
+    for rid, (tech, row) in all_rows().items():
+        pub = published.get(rid)
+        if pub is None or pub.withheld or pub.value is None or row.against:
+            continue
+        if (metric and row.metric != metric) or row.metric not in ok:
+            continue
+        want = dataclasses.asdict(make_params(tech.Params, row.params))
+        cand = ok[(ok["technique"] == tech.NAME) & (ok["machine"] == row.machine)]
+        if any(k not in cand for k in want):
+            continue
+        for rec in cand.to_dict("records"):
+            if all(_same(rec[k], v) for k, v in want.items()):
+                out.append(Crossing(rid, int(rec["point"]), str(rec["level"]),
+                                    float(rec[row.metric]), pub.value))
+    return out
+
+
+def table_of(row_id: str) -> str:
+    """``ssao_blur.gauss9_point.x360.total_ms`` -> ``ssao_blur.*.x360.total_ms``."""
+    parts = row_id.split(".")
+    return ".".join([parts[0], "*", *parts[2:]]) if len(parts) >= 4 else row_id
+
+
+def rank_checks(df: pd.DataFrame) -> list[RankCheck]:
+    """Kendall's tau of model against published order, per table and level, wherever the sweep
+    crosses at least two published rows of the table."""
+    groups: dict[tuple[str, str], list[Crossing]] = {}
+    for c in crossings(df):
+        groups.setdefault((table_of(c.row_id), c.level), []).append(c)
+    out = []
+    for (table, level), cs in sorted(groups.items()):
+        if len(cs) < 2:
+            continue
+        cs.sort(key=lambda c: c.row_id)
+        model = tuple(c.model for c in cs)
+        pub = tuple(c.published_mid for c in cs)
+        out.append(RankCheck(table, level, tuple(c.row_id for c in cs), model, pub,
+                             kendall_tau(model, pub)))
+    return out

@@ -1,0 +1,348 @@
+"""Sweep specs: a TOML file naming a technique, machines, a level and parameter axes.
+
+```toml
+technique = "ssao_blur"
+machines = ["x360", "ps3"]          # built-in names or machine TOML files (or machine = "x360")
+level = "vector"                    # or levels = ["analytic", "vector"]
+scenes = ["boxes", "corridor"]      # only for techniques with a ``scene`` parameter
+mode = "grid"                       # or "random": ``samples`` points of the grid, drawn with ``seed``
+
+[machine_set]                       # overrides applied to every machine (like --set machine.K=V)
+gpr_ps = 64
+
+[params]
+variant = ["gauss9_point", "gauss9_bilinear_argb"]   # a list of values
+width = { start = 320, stop = 1280, step = 320 }     # a range; ``stop`` is included when on the step
+source = "ao"                                        # one value
+machine.gpr_ps = [32, 64, 96]                        # a machine constant as an axis
+```
+
+``load_spec`` checks everything once, before any point runs (technique, machines, level, every
+parameter value against the technique's ``Params``), and ``expand`` turns the spec into its
+points. Every problem is a one-line ``GpusimError``.
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from gpusim.errors import GpusimError
+from gpusim.tomlio import read_toml
+
+EXAMPLES_DIR = Path(__file__).parent / "examples"
+MODES = ("grid", "random")
+TOP_KEYS = {"name", "description", "technique", "machine", "machines", "level", "levels", "scene",
+            "scenes", "mode", "samples", "seed", "machine_set", "params"}
+MACHINE_AXIS = "machine."
+MAX_AXIS_VALUES = 1_000_000
+MAX_GRID_POINTS = 10_000_000
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One swept quantity: a technique parameter (``width``) or a machine constant
+    (``machine.gpr_ps``), with its values in sweep order."""
+
+    name: str
+    values: tuple
+
+    @property
+    def is_machine(self) -> bool:
+        return self.name.startswith(MACHINE_AXIS)
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """A validated sweep: what to run and over which values. ``machine_set`` applies to every
+    machine; ``axes`` are crossed (``grid``) or sampled (``random``, ``samples`` points, ``seed``)."""
+
+    name: str
+    technique: str
+    machines: tuple[str, ...]
+    levels: tuple[str, ...]
+    axes: tuple[Axis, ...]
+    mode: str = "grid"
+    samples: int | None = None
+    seed: int = 0
+    machine_set: tuple[tuple[str, float], ...] = ()
+    description: str = ""
+
+    @property
+    def grid_size(self) -> int:
+        return len(self.machines) * len(self.levels) * math.prod(len(a.values) for a in self.axes)
+
+    @property
+    def size(self) -> int:
+        return self.grid_size if self.mode == "grid" else min(self.samples, self.grid_size)
+
+    def to_toml(self) -> str:
+        """The resolved spec as TOML: every axis as an explicit list (written beside results)."""
+        lines = [f"# resolved sweep spec: {self.size} points", f"name = {_toml(self.name)}",
+                 f"technique = {_toml(self.technique)}", f"machines = {_toml(list(self.machines))}",
+                 f"levels = {_toml(list(self.levels))}", f"mode = {_toml(self.mode)}"]
+        if self.mode == "random":
+            lines += [f"samples = {self.samples}", f"seed = {self.seed}"]
+        if self.description:
+            lines.append(f"description = {_toml(self.description)}")
+        if self.machine_set:
+            lines += ["", "[machine_set]"] + [f"{k} = {_toml(v)}" for k, v in self.machine_set]
+        lines += ["", "[params]"] + [f"{_toml(a.name) if a.is_machine else a.name} = "
+                                     f"{_toml(list(a.values))}" for a in self.axes]
+        return "\n".join(lines) + "\n"
+
+    def fingerprint(self) -> str:
+        return hashlib.sha256(self.to_toml().encode()).hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class Point:
+    """One point of a sweep: a technique's parameters (only the swept ones; the rest keep their
+    defaults) on one machine (name or file, plus constant overrides) at one level."""
+
+    index: int
+    technique: str
+    machine: str
+    level: str
+    params: tuple[tuple[str, object], ...]
+    machine_set: tuple[tuple[str, float], ...] = ()
+
+    @property
+    def key(self) -> str:
+        """A stable id of what the point computes (not of its place in the sweep)."""
+        doc = {"technique": self.technique, "machine": self.machine, "level": self.level,
+               "params": dict(self.params), "machine_set": dict(self.machine_set)}
+        return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()[:20]
+
+
+def _toml(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml(x) for x in v) + "]"
+    return json.dumps(str(v))
+
+
+def resolve_spec_path(name_or_path: str | Path) -> Path:
+    """A spec file path, or a built-in example spec by name (``gpusim/sweep/examples/NAME.toml``)."""
+    p = Path(name_or_path)
+    if p.exists() or p.suffix == ".toml" or "/" in str(name_or_path):
+        return p
+    builtin = EXAMPLES_DIR / f"{name_or_path}.toml"
+    if builtin.exists():
+        return builtin
+    raise GpusimError(f"no sweep spec {str(name_or_path)!r}: not a file, and not a built-in spec "
+                      f"(built-in: {', '.join(builtin_specs())})")
+
+
+def builtin_specs() -> list[str]:
+    return sorted(p.stem for p in EXAMPLES_DIR.glob("*.toml"))
+
+
+def load_spec(spec: str | Path | dict) -> SweepSpec:
+    """Parse and validate a spec from a path, a built-in name, or an already parsed dict."""
+    if isinstance(spec, dict):
+        return parse_spec(spec, "spec")
+    path = resolve_spec_path(spec)
+    return parse_spec(read_toml(path, "sweep spec"), str(path), default_name=path.stem)
+
+
+def _names(doc: dict, one: str, many: str, where: str) -> list | None:
+    if one in doc and many in doc:
+        raise GpusimError(f"{where}: give {one} or {many}, not both")
+    if one in doc:
+        vals = [doc[one]]
+    elif many in doc:
+        vals = doc[many]
+        if not isinstance(vals, list):
+            raise GpusimError(f"{where}: {many} must be a list")
+    else:
+        return None
+    if not vals:
+        raise GpusimError(f"{where}: {many} is empty")
+    if not all(isinstance(v, str) and v for v in vals):
+        raise GpusimError(f"{where}: {many} must be names (strings)")
+    if len(set(vals)) != len(vals):
+        raise GpusimError(f"{where}: {many} lists a name twice")
+    return vals
+
+
+def range_values(name: str, r: dict, where: str) -> tuple:
+    """``{start, stop, step}`` -> start, start+step, ... up to and including ``stop``."""
+    unknown = set(r) - {"start", "stop", "step"}
+    if unknown or not {"start", "stop"} <= set(r):
+        raise GpusimError(f"{where}: params.{name} range must be {{start, stop, step}}"
+                          + (f", not {sorted(unknown)}" if unknown else ""))
+    start, stop, step = r["start"], r["stop"], r.get("step", 1)
+    for k, v in (("start", start), ("stop", stop), ("step", step)):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise GpusimError(f"{where}: params.{name}.{k} must be a finite number, got {v!r}")
+    if step <= 0:
+        raise GpusimError(f"{where}: params.{name}.step must be positive, got {step!r}")
+    if stop < start:
+        raise GpusimError(f"{where}: params.{name} is an empty range ({start} to {stop})")
+    count = int(math.floor((stop - start) / step + 1e-9)) + 1
+    if count > MAX_AXIS_VALUES:
+        raise GpusimError(f"{where}: params.{name} has {count} values (at most {MAX_AXIS_VALUES})")
+    if all(isinstance(v, int) for v in (start, stop, step)):
+        return tuple(range(start, start + count * step, step))
+    return tuple(round(start + i * step, 12) for i in range(count))
+
+
+def _axis_values(name: str, raw, where: str) -> tuple:
+    if isinstance(raw, dict):
+        vals = range_values(name, raw, where)
+    elif isinstance(raw, list):
+        vals = tuple(raw)
+    else:
+        vals = (raw,)
+    if not vals:
+        raise GpusimError(f"{where}: params.{name} is an empty list")
+    if any(isinstance(v, (dict, list)) for v in vals):
+        raise GpusimError(f"{where}: params.{name} values must be numbers, strings or booleans")
+    if len(set(vals)) != len(vals):
+        raise GpusimError(f"{where}: params.{name} lists a value twice")
+    return vals
+
+
+def parse_spec(doc: dict, where: str, default_name: str = "sweep") -> SweepSpec:
+    from gpusim.levels import LEVELS, MAIN_LEVEL, check_level
+    from gpusim.machines import load_machine
+    from gpusim.params import make_params
+    from passes import get_technique
+
+    unknown = set(doc) - TOP_KEYS
+    if unknown:
+        raise GpusimError(f"{where}: unknown key(s) {', '.join(sorted(unknown))} "
+                          f"(known: {', '.join(sorted(TOP_KEYS))})")
+    if "technique" not in doc or not isinstance(doc["technique"], str):
+        raise GpusimError(f"{where}: technique = \"NAME\" is required")
+    tech = get_technique(doc["technique"])
+    fields = {f.name: f for f in dataclasses.fields(tech.Params)}
+    reserved = set(fields) & set(RESERVED_COLUMNS)
+    if reserved:  # a guard for future techniques: parameter columns sit beside the result columns
+        raise GpusimError(f"{where}: technique parameter(s) {sorted(reserved)} clash with result columns")
+
+    machines = _names(doc, "machine", "machines", where)
+    if machines is None:
+        raise GpusimError(f"{where}: machine = \"x360\" or machines = [...] is required")
+    levels = _names(doc, "level", "levels", where) or [MAIN_LEVEL]
+    for lv in levels:
+        try:
+            check_level(lv)
+        except GpusimError as exc:
+            raise GpusimError(f"{where}: {exc}") from None
+
+    machine_set = doc.get("machine_set", {})
+    if not isinstance(machine_set, dict):
+        raise GpusimError(f"{where}: [machine_set] must be a table of constant = number")
+    for m in machines:
+        load_machine(m, dict(machine_set))  # every machine, with the overrides, must load
+
+    raw_params = doc.get("params", {})
+    if not isinstance(raw_params, dict):
+        raise GpusimError(f"{where}: [params] must be a table")
+    raw_params = dict(raw_params)
+    if "machine" in raw_params and "machine" not in fields:
+        consts = raw_params.pop("machine")
+        if not isinstance(consts, dict):
+            raise GpusimError(f"{where}: params.machine must be a table of machine constants")
+        for k, v in consts.items():
+            raw_params[MACHINE_AXIS + k] = v
+    scenes = _names(doc, "scene", "scenes", where)
+    if scenes is not None:
+        if "scene" not in fields:
+            raise GpusimError(f"{where}: technique {tech.NAME} has no scene parameter")
+        if "scene" in raw_params:
+            raise GpusimError(f"{where}: give scenes or params.scene, not both")
+        raw_params["scene"] = scenes
+
+    axes = []
+    for name, raw in raw_params.items():
+        vals = _axis_values(name, raw, where)
+        if name.startswith(MACHINE_AXIS):
+            key = name[len(MACHINE_AXIS):]
+            if key in machine_set:
+                raise GpusimError(f"{where}: machine constant {key} is both in [machine_set] and an axis")
+            for m in machines:
+                for v in vals:
+                    load_machine(m, {**machine_set, key: v})
+        else:
+            if name not in fields:
+                raise GpusimError(f"{where}: unknown parameter {name!r} of {tech.NAME} "
+                                  f"(known: {', '.join(fields)})")
+            parsed = []
+            for v in vals:
+                try:
+                    parsed.append(getattr(make_params(tech.Params, {name: v}), name))
+                except GpusimError as exc:
+                    raise GpusimError(f"{where}: {exc}") from None
+            vals = tuple(parsed)
+            if len(set(vals)) != len(vals):
+                raise GpusimError(f"{where}: params.{name} lists a value twice")
+        axes.append(Axis(name, vals))
+
+    mode = doc.get("mode", "grid")
+    if mode not in MODES:
+        raise GpusimError(f"{where}: mode must be one of {', '.join(MODES)}, got {mode!r}")
+    samples, seed = doc.get("samples"), doc.get("seed", 0)
+    if mode == "random":
+        if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
+            raise GpusimError(f"{where}: mode = \"random\" needs samples = a positive whole number")
+    elif samples is not None:
+        raise GpusimError(f"{where}: samples is only for mode = \"random\"")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise GpusimError(f"{where}: seed must be a whole number >= 0, got {seed!r}")
+    grid = len(machines) * len(levels) * math.prod(len(a.values) for a in axes)
+    if mode == "grid" and grid > MAX_GRID_POINTS:
+        raise GpusimError(f"{where}: the grid has {grid} points (at most {MAX_GRID_POINTS}); "
+                          "use mode = \"random\" with samples")
+    name = doc.get("name", default_name)
+    if not isinstance(name, str) or not name:
+        raise GpusimError(f"{where}: name must be a non-empty string")
+    desc = doc.get("description", "")
+    ms = tuple(sorted((k, float(v)) for k, v in machine_set.items()))
+    return SweepSpec(name, tech.NAME, tuple(machines), tuple(levels), tuple(axes), mode,
+                     samples if mode == "random" else None, seed, ms, str(desc))
+
+
+def _decode(spec: SweepSpec, flat: int, index: int) -> Point:
+    """Grid point number ``flat`` (machines outermost, then levels, then axes in spec order)."""
+    sizes = [len(spec.machines), len(spec.levels)] + [len(a.values) for a in spec.axes]
+    digits = []
+    for n in reversed(sizes):
+        flat, d = divmod(flat, n)
+        digits.append(d)
+    digits.reverse()
+    m, lv, rest = digits[0], digits[1], digits[2:]
+    params, mset = [], list(spec.machine_set)
+    for axis, d in zip(spec.axes, rest):
+        if axis.is_machine:
+            mset.append((axis.name[len(MACHINE_AXIS):], float(axis.values[d])))
+        else:
+            params.append((axis.name, axis.values[d]))
+    return Point(index, spec.technique, spec.machines[m], spec.levels[lv], tuple(params),
+                 tuple(sorted(mset)))
+
+
+def expand(spec: SweepSpec) -> list[Point]:
+    """The spec's points in a fixed order: the whole grid, or a seeded sample of it (in grid
+    order). The same spec always gives the same points."""
+    n = spec.grid_size
+    if spec.mode == "grid" or spec.samples >= n:
+        flats = range(n)
+    else:
+        rng = np.random.default_rng(spec.seed)
+        flats = sorted(int(i) for i in rng.choice(n, size=spec.samples, replace=False))
+    return [_decode(spec, f, i) for i, f in enumerate(flats)]
+
+
+RESERVED_COLUMNS = ("point", "key", "technique", "machine", "level", "status", "error", "total_ms",
+                    "total_clk", "stall_clk", "bottleneck", "bottleneck_step", "sim_s")

@@ -1,0 +1,232 @@
+"""Nothing lost: results appended at once, resumed by key, failures recorded, kills survived."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from gpusim.cli import main
+from gpusim.errors import GpusimError
+from gpusim.sweep import load_results, run_sweep
+
+SMALL = {"technique": "ssao_blur", "machines": ["x360", "ps3"], "level": "analytic",
+         "params": {"variant": ["gauss9_point", "gauss9_bilinear_argb"], "width": [16, 32, 48],
+                    "height": [8, 16]}}
+CLI = [sys.executable, "-m", "gpusim.cli"]
+ENV = {**os.environ, "MPLBACKEND": "Agg"}
+
+
+def numbers(df: pd.DataFrame) -> pd.DataFrame:
+    """The computed columns of a results frame, by key (what must not depend on how it ran)."""
+    cols = [c for c in df.columns if c not in ("sim_s", "point")]
+    return df[cols].sort_values("key").reset_index(drop=True)
+
+
+def test_rows_hold_params_costs_units_and_status():
+    df = run_sweep(SMALL, workers=1)
+    assert len(df) == 24 and set(df["status"]) == {"ok"}
+    for c in ("variant", "width", "height", "source", "seed", "machine", "level", "total_ms",
+              "pass.blur_h_ms", "pass.blur_v_ms", "busy_texture_clk", "bottleneck", "sim_s",
+              "shader_ms", "resolve_ms", "error"):
+        assert c in df, c
+    x = df[(df.machine == "x360")]
+    assert x["busy_resolve_clk"].notna().all() and (x["busy_resolve_clk"] > 0).all()
+    p = df[(df.machine == "ps3")]
+    assert p["busy_resolve_clk"].isna().all() and (p["busy_shader_units_clk"] > 0).all()
+    assert ((df["pass.blur_h_ms"] + df["pass.blur_v_ms"] - df["total_ms"]).abs() < 1e-12).all()
+    assert (df["sim_s"] > 0).all()
+
+
+def test_a_row_equals_a_single_run():
+    from gpusim.machines import load_machine
+    from gpusim.params import make_params
+    from passes import ssao_blur
+
+    df = run_sweep(SMALL, workers=1)
+    r = df[(df.machine == "x360") & (df.variant == "gauss9_point") & (df.width == 48)
+           & (df.height == 16)].iloc[0]
+    frame = ssao_blur.run(make_params(ssao_blur.Params, {"variant": "gauss9_point", "width": 48,
+                                                         "height": 16}),
+                          load_machine("x360"), "analytic")
+    assert r["total_ms"] == frame.total_ms and r["total_clk"] == frame.total_clk
+    assert r["busy_texture_clk"] == sum(s.busy_clk.get("texture", 0) for s in frame.steps)
+    top = max(frame.steps, key=lambda s: s.total_clk)
+    assert (r["bottleneck"], r["bottleneck_step"]) == (top.bottleneck, top.name)
+
+
+@pytest.mark.parametrize("ext", ["csv", "parquet"])
+def test_file_resume_skips_finished_points(tmp_path, ext):
+    out = tmp_path / f"r.{ext}"
+    first = run_sweep(SMALL, out, workers=1)
+    assert out.exists() and (tmp_path / "r.spec.toml").exists()
+    meta = json.loads((tmp_path / "r.meta.json").read_text())
+    assert set(meta["machines"]) == {"x360", "ps3"} and "gpr_ps" in meta["machines"]["x360"]["constants"]
+    t0 = time.perf_counter()
+    again = run_sweep(SMALL, out, workers=1)
+    assert time.perf_counter() - t0 < 2.0
+    pd.testing.assert_frame_equal(numbers(first), numbers(again), check_dtype=False)
+    assert list(again["sim_s"]) == list(first.sort_values("point")["sim_s"])  # read back, not rerun
+    assert len(load_results(out)) == 24
+
+
+def test_csv_widens_its_header_when_a_point_brings_new_columns(tmp_path):
+    out = tmp_path / "r.csv"
+    run_sweep(SMALL, out, workers=1)
+    header = out.read_text().splitlines()[0].split(",")
+    assert "busy_resolve_clk" in header and "busy_shader_units_clk" in header
+    raw = pd.read_csv(out)
+    assert len(raw) == 24 and raw["key"].is_unique
+
+
+def test_a_half_written_last_line_is_cut_on_resume(tmp_path):
+    out = tmp_path / "r.csv"
+    run_sweep({**SMALL, "machines": ["x360"]}, out, workers=1)
+    lines = out.read_text().splitlines(keepends=True)
+    out.write_text("".join(lines[:-1]) + lines[-1][: len(lines[-1]) // 2])  # a kill mid-write
+    df = run_sweep({**SMALL, "machines": ["x360"]}, out, workers=1)
+    assert len(df) == 12 and df["key"].is_unique
+    assert pd.read_csv(out)["key"].is_unique and len(pd.read_csv(out)) == 12
+
+
+def test_parquet_journal_holds_points_until_compacted(tmp_path):
+    from gpusim.sweep.store import FileStore
+
+    out = tmp_path / "r.parquet"
+    df = run_sweep(SMALL, out, workers=1)
+    journal = tmp_path / "r.journal.jsonl"
+    assert journal.read_bytes() == b"" and len(pd.read_parquet(out)) == 24
+    rows = df.to_dict("records")
+    # a store killed before compacting: its points are only in the journal
+    store = FileStore(tmp_path / "k.parquet", "spec", {"fingerprint": "f"}, compact_s=1e9)
+    for r in rows[:5]:
+        store.append({k: (None if pd.isna(v) else v) for k, v in r.items()})
+    assert not (tmp_path / "k.parquet").exists()
+    assert len(load_results(tmp_path / "k.parquet")) == 5
+    with open(tmp_path / "k.journal.jsonl", "ab") as fh:
+        fh.write(b'{"point": 99, "key": "half-writ')
+    reopened = FileStore(tmp_path / "k.parquet", "spec", {"fingerprint": "f"})
+    assert len(reopened.done) == 5 and len(pd.read_parquet(tmp_path / "k.parquet")) == 5
+
+
+def test_a_failing_point_is_recorded_and_the_sweep_goes_on(tmp_path, monkeypatch):
+    from passes import ssao_blur
+
+    real = ssao_blur.run
+
+    def flaky(p, machine, level):
+        if p.width == 32 and p.variant == "gauss9_point":
+            raise RuntimeError("synthetic failure\nsecond line")
+        return real(p, machine, level)
+
+    monkeypatch.setattr(ssao_blur, "run", flaky)
+    out = tmp_path / "r.csv"
+    df = run_sweep(SMALL, out, workers=1)
+    bad = df[df.status == "failed"]
+    assert len(df) == 24 and len(bad) == 4
+    assert set(bad["error"]) == {"RuntimeError: synthetic failure second line"}
+    assert bad["total_ms"].isna().all() and (bad["width"] == 32).all()
+    assert (load_results(out)["status"] == "failed").sum() == 4
+
+
+def test_resume_refuses_a_different_sweep(tmp_path):
+    out = tmp_path / "r.csv"
+    run_sweep({**SMALL, "machines": ["x360"]}, out, workers=1)
+    with pytest.raises(GpusimError, match="different sweep"):
+        run_sweep({**SMALL, "machines": ["x360"], "machine_set": {"gpr_ps": 64}}, out, workers=1)
+    (tmp_path / "other.csv").write_text("a,b\n1,2\n")
+    with pytest.raises(GpusimError, match="not a gpusim sweep results file"):
+        run_sweep(SMALL, tmp_path / "other.csv", workers=1)
+    with pytest.raises(GpusimError, match=".csv or .parquet"):
+        run_sweep(SMALL, tmp_path / "r.xlsx", workers=1)
+
+
+def _grandchildren(pid: int) -> list[int]:
+    """The pool's workers: children of the forkserver, itself a child of the sweep."""
+    kids = {}
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            except (OSError, IndexError, ValueError):
+                continue
+            kids.setdefault(ppid, []).append(int(d.name))
+    return [g for k in kids.get(pid, []) for g in kids.get(k, [])]
+
+
+def _wait_rows(path: Path, n: int, proc: subprocess.Popen, timeout_s: float = 120) -> int:
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout_s:
+        if path.exists():
+            with open(path, "rb") as fh:
+                rows = fh.read().count(b"\n") - 1
+            if rows >= n:
+                return rows
+        if proc.poll() is not None:
+            raise AssertionError(f"sweep ended before {n} rows: {proc.stderr.read()}")
+        time.sleep(0.005)
+    raise AssertionError("sweep too slow")
+
+
+MEDIUM = ('technique = "ssao_blur"\nmachine = "x360"\nlevel = "analytic"\n[params]\n'
+          'variant = ["gauss9_point", "gauss9_bilinear_r8"]\n'
+          'width = {start = 64, stop = 320, step = 64}\nheight = [60, 120, 180]\n')
+
+
+def test_ctrl_c_saves_what_is_done_and_a_rerun_finishes(tmp_path):
+    spec = tmp_path / "m.toml"
+    spec.write_text(MEDIUM)
+    out = tmp_path / "m.csv"
+    cmd = CLI + ["sweep", str(spec), "--out", str(out), "--workers", "2", "--no-progress"]
+    proc = subprocess.Popen(cmd, cwd=tmp_path, env=ENV, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    _wait_rows(out, 3, proc)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert err.count("\n") == 1 and err.startswith("gpusim: interrupted:") and "resume" in err
+    saved = pd.read_csv(out)
+    assert 3 <= len(saved) < 30 and saved["key"].is_unique
+    done = subprocess.run(cmd, cwd=tmp_path, env=ENV, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    raw = pd.read_csv(out)
+    assert len(raw) == 30 and raw["key"].is_unique and set(raw["status"]) == {"ok"}
+
+
+def test_a_killed_worker_does_not_lose_or_repeat_points(tmp_path):
+    spec = tmp_path / "m.toml"
+    spec.write_text(MEDIUM)
+    out = tmp_path / "m.csv"
+    proc = subprocess.Popen(CLI + ["sweep", str(spec), "--out", str(out), "--workers", "2",
+                                   "--no-progress"],
+                            cwd=tmp_path, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    _wait_rows(out, 3, proc)
+    workers = _grandchildren(proc.pid)
+    assert workers, "no worker processes"
+    os.kill(workers[0], signal.SIGKILL)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err
+    raw = pd.read_csv(out)
+    assert len(raw) == 30 and raw["key"].is_unique and set(raw["status"]) == {"ok"}
+
+
+def test_cli_prints_a_summary_and_the_ranking(tmp_path, capsys):
+    spec = tmp_path / "v.toml"
+    spec.write_text('technique = "ssao_blur"\nmachine = "x360"\nlevel = "analytic"\n'
+                    '[params]\nvariant = ["gauss9_point", "gauss9_bilinear_r8", "gauss9_bilinear_argb"]\n')
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "v.csv"), "--workers", "1",
+                 "--no-progress"]) == 0
+    out = capsys.readouterr().out
+    assert "3 points (3 run now, 0 already in" in out
+    assert "ssao_blur.*.x360.total_ms [analytic]: tau = +1.00 over 2 rows" in out
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "v.csv"), "--no-progress"]) == 0
+    assert "(0 run now, 3 already in" in capsys.readouterr().out
+    assert main(["sweep", str(spec), "--workers", "0", "--out", str(tmp_path / "w.csv")]) == 2
+    assert capsys.readouterr().err.count("\n") == 1
