@@ -10,15 +10,19 @@ from __future__ import annotations
 import multiprocessing
 import os
 import signal
+import threading
+import time
 from collections.abc import Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
+from itertools import islice
 
 from gpusim.errors import GpusimError
 from gpusim.sweep.run import failed_row, run_point
 
 IN_FLIGHT_PER_WORKER = 4
 MAX_POOL_RESTARTS = 3
+PARENT_POLL_S = 0.5
 
 
 def default_workers() -> int:
@@ -33,9 +37,22 @@ def run_serial(tasks: Iterable) -> Iterator[dict]:
         yield run_point(point, machine)
 
 
-def _worker_init() -> None:
-    """Workers leave Ctrl-C to the parent, which stops the sweep and saves what is done."""
+def _worker_init(sweep_pid: int) -> None:
+    """Workers leave Ctrl-C to the sweep process, which stops and saves what is done, and exit
+    when the sweep process is gone (a pool's workers otherwise outlive a killed parent)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    def watch():
+        while True:
+            time.sleep(PARENT_POLL_S)
+            try:
+                os.kill(sweep_pid, 0)
+            except ProcessLookupError:
+                os._exit(1)
+            except PermissionError:
+                pass
+
+    threading.Thread(target=watch, name="gpusim-sweep-parent-watch", daemon=True).start()
 
 
 def _pool(workers: int) -> ProcessPoolExecutor:
@@ -47,7 +64,8 @@ def _pool(workers: int) -> ProcessPoolExecutor:
         ctx.set_forkserver_preload(["gpusim.sweep.run", *MODULES.values()])
     else:
         ctx = multiprocessing.get_context("spawn")
-    return ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init)
+    return ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init,
+                               initargs=(os.getpid(),))
 
 
 def run_pool(tasks: Iterable, workers: int) -> Iterator[dict]:
@@ -127,8 +145,8 @@ def run_dask(tasks: Iterable, address: str, timeout_s: float = 5.0) -> Iterator[
             futures[fut.key] = task
             return fut
 
-        first = [submit(t) for t, _ in zip(queue, range(workers * IN_FLIGHT_PER_WORKER))]
-        stream = as_completed(first)
+        first = [submit(t) for t in islice(queue, workers * IN_FLIGHT_PER_WORKER)]
+        stream = as_completed(first, loop=client.loop)
         for fut in stream:
             point, _ = futures.pop(fut.key)
             if fut.status == "finished":

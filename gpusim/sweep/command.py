@@ -5,6 +5,7 @@ import sys
 import time
 from pathlib import Path
 
+from gpusim.errors import GpusimError
 from gpusim.sweep.driver import run_sweep
 from gpusim.sweep.ranking import rank_checks
 from gpusim.sweep.spec import load_spec
@@ -24,21 +25,27 @@ def rank_lines(df) -> list[str]:
     return lines
 
 
+def _saved(path: Path) -> int:
+    try:
+        return len(load_results(path))
+    except GpusimError:
+        return 0
+
+
 def sweep_main(spec_arg: str, out: str | None, workers: int | None, scheduler: str | None,
                progress: bool) -> int:
     spec = load_spec(spec_arg)
     out_path = Path(out) if out else Path(f"{spec.name}.csv")
-    before = len(load_results(out_path)) if out_path.exists() else 0
     t0 = time.perf_counter()
     try:
         df = run_sweep(spec, out_path, workers=workers, scheduler=scheduler, progress=progress)
     except KeyboardInterrupt:
-        saved = len(load_results(out_path)) if out_path.exists() else 0
+        saved = _saved(out_path)
         print(f"gpusim: interrupted: {saved} of {spec.size} points saved in {out_path}; "
               "rerun the same command to resume", file=sys.stderr)
         return 130
     wall_s = time.perf_counter() - t0
-    new = len(df) - min(before, len(df))
+    new = df.attrs["run_now"]
     failed = df[df["status"] != "ok"] if not df.empty else df
     rate = f", {new / wall_s:.1f} points/s" if new and wall_s > 0 else ""
     print(f"{spec.name}: {len(df)} points ({new} run now, {len(df) - new} already in {out_path}, "

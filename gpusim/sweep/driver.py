@@ -48,6 +48,7 @@ def run_sweep(spec: str | Path | dict | SweepSpec, out: str | Path | None = None
     ``out``: a ``.csv`` or ``.parquet`` results file; points already in it are not run again.
     ``workers``: local processes (default: the CPUs this process may use; 1 runs in-process).
     ``scheduler``: a Dask scheduler address (``tcp://host:8786``) to run on instead.
+    ``df.attrs`` says how many points were already in ``out`` and how many ran now.
     """
     from tqdm import tqdm
 
@@ -78,6 +79,8 @@ def run_sweep(spec: str | Path | dict | SweepSpec, out: str | Path | None = None
         bar.close()
         store.close()
     df = store.frame()
-    if df.empty:
-        return df
-    return df[df["key"].isin(keys)].reset_index(drop=True)
+    if not df.empty:
+        df = df[df["key"].isin(keys)].reset_index(drop=True)
+    df.attrs.update({"points": len(points), "already_done": len(points) - len(todo),
+                     "run_now": len(todo), "results": str(out) if out else None})
+    return df
