@@ -95,3 +95,40 @@ def test_killed_half_way_and_rerun_every_point_once(spec_path, reference, tmp_pa
     raw = pd.read_csv(out) if ext == "csv" else pd.read_parquet(out)
     assert len(raw) == 100 and raw["key"].is_unique
     pd.testing.assert_frame_equal(numbers(load_results(out)), numbers(reference), check_dtype=False)
+
+
+FULL = ('technique = "ssao_blur"\nmachine = "x360"\nlevel = "vector"\nmode = "random"\n'
+        'samples = 100\nseed = 11\n[params]\n'
+        'variant = ["gauss9_point", "gauss9_bilinear_r8", "gauss9_bilinear_argb"]\n'
+        'width = {start = 320, stop = 960, step = 160}\nheight = {start = 180, stop = 720, step = 90}\n')
+
+
+@pytest.mark.slow
+def test_full_size_sweep_pool_cluster_and_kill_agree(tmp_path):
+    """The done-when at the talk's buffer sizes and above (320..960 x 180..720)."""
+    distributed = pytest.importorskip("dask.distributed")
+    spec = tmp_path / "full.toml"
+    spec.write_text(FULL)
+    pool = run_sweep(spec, tmp_path / "pool.csv", workers=2)
+    assert len(pool) == 100 and set(pool["status"]) == {"ok"}
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  host="127.0.0.1", dashboard_address=None) as cluster:
+        dask = run_sweep(spec, tmp_path / "dask.csv", scheduler=cluster.scheduler_address)
+    pd.testing.assert_frame_equal(numbers(dask), numbers(pool))
+    out = tmp_path / "kill.csv"
+    cmd = CLI + ["sweep", str(spec), "--out", str(out), "--workers", "2", "--no-progress"]
+    proc = subprocess.Popen(cmd, cwd=tmp_path, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 600 and proc.poll() is None:
+        if out.exists() and out.read_bytes().count(b"\n") > 50:
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=30)
+    assert proc.returncode == -signal.SIGKILL
+    assert 0 < len(load_results(out)) < 100
+    done = subprocess.run(cmd, cwd=tmp_path, env=ENV, capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stderr
+    raw = pd.read_csv(out)
+    assert len(raw) == 100 and raw["key"].is_unique
+    pd.testing.assert_frame_equal(numbers(load_results(out)), numbers(pool), check_dtype=False)

@@ -7,6 +7,8 @@ millions of points does not queue millions of futures.
 """
 from __future__ import annotations
 
+import hashlib
+import json
 import multiprocessing
 import os
 import signal
@@ -114,6 +116,11 @@ def run_pool(tasks: Iterable, workers: int) -> Iterator[dict]:
         pool.shutdown(wait=True, cancel_futures=True)
 
 
+def machine_digest(machine) -> str:
+    text = json.dumps(machine.resolved(), sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
 def connect(address: str, timeout_s: float):
     """A Dask client of the scheduler at ``address``, or a one-line error."""
     try:
@@ -140,8 +147,8 @@ def run_dask(tasks: Iterable, address: str, timeout_s: float = 5.0) -> Iterator[
 
         def submit(task):
             point, machine = task
-            fut = client.submit(run_point, point, machine, key=f"gpusim-point-{point.key}",
-                                retries=1, pure=False)
+            key = f"gpusim-point-{point.key}-{machine_digest(machine)}"  # unique on a shared cluster
+            fut = client.submit(run_point, point, machine, key=key, retries=1, pure=False)
             futures[fut.key] = task
             return fut
 

@@ -72,7 +72,10 @@ def run_sweep(spec: str | Path | dict | SweepSpec, out: str | Path | None = None
                disable=not progress, file=sys.stderr, dynamic_ncols=True)
     try:
         for row in rows:
-            store.append(row)
+            try:
+                store.append(row)
+            except OSError as exc:
+                raise GpusimError(f"cannot write results to {out}: {exc.strerror or exc}") from None
             bar.update(1)
     finally:
         rows.close()

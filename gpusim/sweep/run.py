@@ -4,8 +4,9 @@ A row holds the point's key and index, every parameter of the technique (swept o
 machine and its swept constants, the level, ``total_ms``/``total_clk``/``stall_clk``, each pass's
 ms (``pass.<name>_ms``), each unit's busy clocks summed over the steps (``busy_<unit>_clk``), the
 metrics the technique's published rows compare (``shader_ms``, ``resolve_ms``, ...), the
-bottleneck of the largest step, the simulation's own wall time ``sim_s``, and ``status`` with
-``error``. A point that raises is a row with ``status = "failed"`` and the error, never an
+bottleneck of the largest step, the simulation's own wall time ``sim_s`` (``technique.run`` in
+its worker: it includes evaluating the images unless an earlier point of the same worker cached
+them), and ``status`` with ``error``. A point that raises is a row with ``status = "failed"`` and the error, never an
 exception: one bad point does not stop a sweep.
 """
 from __future__ import annotations

@@ -212,10 +212,10 @@ class FileStore(MemoryStore):
                           lambda p: p.write_text(json.dumps(meta, indent=1, sort_keys=True) + "\n"))
         except OSError as exc:
             raise GpusimError(f"cannot write results beside {self.path}: {exc.strerror or exc}") from None
-        if self.fmt == "csv":
-            _repair_tail(self.path)
-        else:
-            _repair_tail(self.journal)
+        try:
+            _repair_tail(self.path if self.fmt == "csv" else self.journal)
+        except OSError as exc:
+            raise GpusimError(f"cannot open results file {self.path}: {exc.strerror or exc}") from None
         existing = self._existing()
         self.rows = existing.to_dict("records") if not existing.empty else []
         self.done = {r["key"] for r in self.rows}
