@@ -45,10 +45,12 @@ def _cmd_reproduce(args) -> int:
     from gpusim.report import write_report
     from gpusim.reproduce import predict_rows
 
+    if args.levels is not None:
+        return _reproduce_levels(args)
     out_dir = _prepare_out(args.out) if args.out else None
     if out_dir is not None:
         write_report(out_dir, progress=not args.json)
-    rows = predict_rows(args.level)
+    rows = predict_rows(args.level or MAIN_LEVEL)
     if args.json:
         print(json.dumps([r.to_json() for r in rows], indent=1))
         return 0
@@ -57,6 +59,31 @@ def _cmd_reproduce(args) -> int:
     print(rows_table(rows))
     if out_dir is not None:
         print(f"wrote {out_dir / 'reproduction.md'} and {out_dir / 'reproduction.csv'}")
+    return 0
+
+
+def _reproduce_levels(args) -> int:
+    """``--levels``: every chosen level costed and timed in one run: a table (or with ``--json`` a
+    list of per-level objects), and with ``--out`` the report with those levels."""
+    from gpusim.report import levels_table, write_report
+    from gpusim.reproduce import parse_levels, timed_levels
+
+    if args.level is not None:
+        raise GpusimError("reproduce: give --level or --levels, not both")
+    levels = parse_levels(args.levels)
+    out_dir = _prepare_out(args.out) if args.out else None
+    if out_dir is not None:
+        by_level = write_report(out_dir, progress=not args.json, levels=levels)
+    else:
+        by_level = timed_levels(levels)
+    runs = [by_level[lv] for lv in levels]
+    if args.json:
+        print(json.dumps([r.to_json() for r in runs], indent=1))
+        return 0
+    print("\n".join(levels_table(runs)))
+    if out_dir is not None:
+        print(f"wrote {out_dir / 'reproduction.md'}, {out_dir / 'work_precision.png'} and "
+              f"{out_dir / 'reproduction.csv'}")
     return 0
 
 
@@ -169,7 +196,9 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("reproduce", help="compare the model with every published row it covers")
     r.add_argument("--json", action="store_true", help="print only a JSON list, one object per row")
     r.add_argument("--out", metavar="DIR", help="write reproduction.md, reproduction.csv and figures")
-    r.add_argument("--level", choices=LEVELS, default=MAIN_LEVEL, help="fidelity level")
+    r.add_argument("--level", choices=LEVELS, default=None, help=f"fidelity level (default {MAIN_LEVEL})")
+    r.add_argument("--levels", metavar="LIST", help="'all' or comma-separated levels: each level's "
+                   "error on the published rows and run time, measured in one run")
     r.set_defaults(func=_cmd_reproduce)
 
     u = sub.add_parser("run", help="simulate one technique on one machine")

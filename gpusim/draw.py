@@ -18,11 +18,12 @@ from gpusim.machines import Machine
 from gpusim.shader import ir, rsx, xenos
 from gpusim.shader.formats import Format
 from gpusim.shader.lang import eval_shader, trace_shader
-from gpusim.units import alu, memory, occupancy, resolve, rop, texture, waterfall
-from gpusim.units.coverage import Coverage
+from gpusim.units import alu, issue, memory, occupancy, resolve, rop, texture, waterfall
+from gpusim.units.coverage import VECTOR_EDGE_PX, Coverage
 
 
 BLENDS = ("none", "multiply")
+REAL_LINE_LEVELS = ("vector", "cycle")  # levels that cost fetches from their real cache lines
 
 
 @dataclass(frozen=True)
@@ -126,6 +127,45 @@ def finish(name: str, kind: str, machine: Machine, level: str, busy: dict[str, i
                     machine.clk_to_ms(total), pixels, counts)
 
 
+@dataclass(frozen=True)
+class FetchCost:
+    """One fetch instruction's texture clocks: ``per_group`` clk for a group of lanes at the
+    format's rate, and with real addresses ``per_vector`` clk for each shaded vector (the larger
+    of that rate and its distinct cache lines over ``tex_lines_per_clk``); ``trips`` executions
+    per pixel; ``unique`` the distinct lines the draw reads (None: no addresses)."""
+
+    texture: str
+    per_group: float
+    trips: int
+    per_vector: np.ndarray | None = None
+    unique: np.ndarray | None = None
+
+
+def fetch_costs(machine: Machine, run: DrawRun, fetch_ops, real_lines: bool,
+                lanes_per_group: int) -> list[FetchCost]:
+    """Each fetch's texture clocks; the lines of its vectors from the evaluated coordinates when
+    ``real_lines`` (cached on the run, shared by the ``vector`` and ``cycle`` levels)."""
+    rate = machine["tex_filtered_per_clk"]
+    wide = machine["tex_wide_rate_factor"]
+    line_bytes = int(machine["tex_line_bytes"])
+    out = []
+    for k, (op, trips) in enumerate(fetch_ops):
+        tex = op.texture
+        per_group = lanes_per_group / (rate * texture.rate_factor(tex.format, wide))
+        if real_lines and k < len(run.fetch_coords):
+            tile = int(machine["tex_tile_texels"])
+            if (k, line_bytes, tile) not in run.lines:
+                u, v = run.fetch_coords[k]
+                run.lines[(k, line_bytes, tile)] = texture.lines_per_vector(
+                    u, v, tex, op.filter, run.draw.coverage, line_bytes, tile)
+            lines, unique = run.lines[(k, line_bytes, tile)]
+            line_clk = lines / machine["tex_lines_per_clk"]
+            out.append(FetchCost(tex.name, per_group, trips, np.maximum(per_group, line_clk), unique))
+        else:
+            out.append(FetchCost(tex.name, per_group, trips))
+    return out
+
+
 def _fetch_lanes_clk(machine: Machine, run: DrawRun, fetch_ops, level: str, lanes_per_group: int,
                      groups: int) -> tuple[int, int]:
     """(texture busy clk, texture bytes from memory) over all fetches of the draw.
@@ -134,41 +174,40 @@ def _fetch_lanes_clk(machine: Machine, run: DrawRun, fetch_ops, level: str, lane
     (other levels) are read once, whatever the number of taps: the cache is assumed to hold a
     draw's working set (the Xenos and RSX texture cache sizes are not public).
     """
-    rate = machine["tex_filtered_per_clk"]
-    wide = machine["tex_wide_rate_factor"]
+    costs = fetch_costs(machine, run, fetch_ops, level in REAL_LINE_LEVELS, lanes_per_group)
+    clk = sum(fetch_total_clk(c, groups) for c in costs)
+    return clk, fetch_memory_bytes(machine, run, costs)
+
+
+def fetch_total_clk(c: FetchCost, groups: int) -> int:
+    if c.per_vector is not None:
+        return math.ceil(float(c.per_vector.sum()) * c.trips)
+    return math.ceil(groups * c.per_group * c.trips)
+
+
+def fetch_memory_bytes(machine: Machine, run: DrawRun, costs: list[FetchCost]) -> int:
+    """Compulsory bytes: each texture's distinct lines where addresses are known, else texels."""
     line_bytes = int(machine["tex_line_bytes"])
-    clk = 0
     lines_by_tex: dict[str, list[np.ndarray]] = {}
-    for k, (op, trips) in enumerate(fetch_ops):
-        tex = op.texture
-        per_group = lanes_per_group / (rate * texture.rate_factor(tex.format, wide))
-        if level == "vector" and k < len(run.fetch_coords):
-            tile = int(machine["tex_tile_texels"])
-            if (k, line_bytes, tile) not in run.lines:
-                u, v = run.fetch_coords[k]
-                run.lines[(k, line_bytes, tile)] = texture.lines_per_vector(
-                    u, v, tex, op.filter, run.draw.coverage, line_bytes, tile)
-            lines, unique = run.lines[(k, line_bytes, tile)]
-            line_clk = lines / machine["tex_lines_per_clk"]
-            clk += math.ceil(float(np.maximum(per_group, line_clk).sum()) * trips)
-            lines_by_tex.setdefault(tex.name, []).append(unique)
-        else:
-            clk += math.ceil(groups * per_group * trips)
-            lines_by_tex.setdefault(tex.name, [])
+    for c in costs:
+        lines_by_tex.setdefault(c.texture, [])
+        if c.unique is not None:
+            lines_by_tex[c.texture].append(c.unique)
     mem_bytes = 0
     for name, parts in lines_by_tex.items():
         if parts:
             mem_bytes += int(np.unique(np.concatenate(parts)).size) * line_bytes
         else:
             mem_bytes += texture.texture_bytes(run.draw.textures[name])
-    return clk, mem_bytes
+    return mem_bytes
 
 
-def _waterfall_clk(m: Machine, run: DrawRun, prog) -> int:
-    """Extra ALU clocks of the instructions whose a0-relative constant differs across a vector's
-    lanes, from the per-pixel indices the evaluated shader used (every run of a loop body)."""
-    extra = 0
-    for clause in prog.clauses:
+def waterfall_extra(run: DrawRun, prog) -> dict[tuple[int, int], np.ndarray]:
+    """(clause index, run of its loop body) -> extra issues per shaded vector of that clause's
+    instructions whose a0-relative constant differs across the vector's lanes, from the
+    per-pixel indices the evaluated shader used."""
+    out: dict[tuple[int, int], np.ndarray] = {}
+    for ci, clause in enumerate(prog.clauses):
         if clause.kind != "alu":
             continue
         for ins in clause.instrs:
@@ -179,7 +218,14 @@ def _waterfall_clk(m: Machine, run: DrawRun, prog) -> int:
             for k in range(runs):
                 distinct = np.max([waterfall.distinct_per_vector(run.a0_indices[r][k], run.draw.coverage)
                                    for r in reads if k < len(run.a0_indices.get(r, []))], axis=0)
-                extra += int(np.sum(distinct - 1))
+                extra = (distinct - 1).astype(np.int64)
+                out[(ci, k)] = out[(ci, k)] + extra if (ci, k) in out else extra
+    return out
+
+
+def _waterfall_clk(m: Machine, run: DrawRun, prog) -> int:
+    """Extra ALU clocks of the recirculated instructions, spread over the SIMDs."""
+    extra = sum(int(np.sum(e)) for e in waterfall_extra(run, prog).values())
     clk_per = math.ceil(int(m["vector_px"]) / int(m["simd_lanes"]))
     return waterfall.recirculation_clk(extra, int(m["simd_count"]), clk_per)
 
@@ -221,6 +267,8 @@ def _cost_xenos(m: Machine, run: DrawRun, level: str) -> DrawCost:
                       {"alu_ops": alu_ops, "fetches": fetches})
     prog = program(run, m)
     vpx = int(m["vector_px"])
+    if level == "cycle":
+        return _cycle_xenos(m, run, prog, {"rop": fill}, caps, bands)
     alu_clk = alu.xenos_alu_clk(vectors, prog.alu_instructions, int(m["simd_count"]),
                                 int(m["simd_lanes"]), vpx)
     if level == "vector":
@@ -256,6 +304,8 @@ def _cost_rsx(m: Machine, run: DrawRun, level: str) -> DrawCost:
                       {"alu_ops": alu_ops, "fetches": fetches})
     prog = program(run, m)
     occ = alu.rsx_occupancy(prog.registers, m["regs_full_occupancy"])
+    if level == "cycle":
+        return _cycle_rsx(m, run, prog, occ, {"rop": fill}, rt_bytes)
     eff = m["fragment_issue_efficiency"]
     wide = m["tex_wide_rate_factor"]
     extra = sum(trips * (1.0 / texture.rate_factor(op.texture.format, wide) - 1.0)
@@ -265,7 +315,8 @@ def _cost_rsx(m: Machine, run: DrawRun, level: str) -> DrawCost:
     tex_slot_clk = alu.rsx_shader_clk(quads, prog.tex_instructions + extra, pipes, occ, eff)
     line_clk, tex_bytes = _fetch_lanes_clk(m, run, prog.fetch_ops, level, 64, cov.vectors)
     mem = memory.memory_clk({"texture": tex_bytes, "colour": rt_bytes}, m.bytes_per_clk("mem_gbps"), {})
-    busy = {"shader_units": shader_clk, "texture": max(tex_slot_clk, line_clk if level == "vector" else 0),
+    busy = {"shader_units": shader_clk,
+            "texture": max(tex_slot_clk, line_clk if level in REAL_LINE_LEVELS else 0),
             "rop": fill, "memory": mem}
     counts = {"passes": prog.cycles, "tex_instructions": prog.tex_instructions,
               "alu_ops": prog.alu_ops, "coissued": prog.coissued, "registers": prog.registers,
@@ -273,11 +324,126 @@ def _cost_rsx(m: Machine, run: DrawRun, level: str) -> DrawCost:
     return finish(d.name, "shader", m, level, busy, 0, pixels, counts)
 
 
+def finish_issue(name: str, machine: Machine, busy: dict[str, int], issue_end_clk: int,
+                 pixels: int, counts: dict) -> DrawCost:
+    """A ``cycle`` cost: total = the simulated issue end or a floor unit (ROP, memory), whichever
+    is later; stall = the time no unit's busy clocks explain. The bottleneck is the slowest unit
+    unless the stall is longer than that unit's busy time (then ``latency``): fill and drain of
+    the pipes are always some stall, they do not make a texture-bound draw latency-bound."""
+    busy = {k: int(v) for k, v in busy.items()}
+    top = max(busy.values(), default=0)
+    stall = max(0, int(issue_end_clk) - top)
+    bottleneck = max(busy, key=lambda k: (busy[k], k == "texture")) if top > 0 else "none"
+    if stall > top:
+        bottleneck = "latency"
+    total = top + stall
+    return DrawCost(name, "shader", machine.name, "cycle", busy, stall, total, bottleneck,
+                    machine.clk_to_ms(total), pixels, counts)
+
+
+def _cycle_xenos(m: Machine, run: DrawRun, prog, floors: dict[str, int], caps: dict,
+                 bands: int) -> DrawCost:
+    """The ``cycle`` level on Xenos: the vectors' clauses issued event by event
+    (``units.issue.xenos_issue``); ROP and memory busy as at ``vector``, as floors."""
+    cov = run.draw.coverage
+    vectors = cov.vectors
+    vpx = int(m["vector_px"])
+    simds = int(m["simd_count"])
+    clk_per = math.ceil(vpx / int(m["simd_lanes"]))
+    costs = fetch_costs(m, run, prog.fetch_ops, True, vpx)
+    fetch_index = {id(op): k for k, (op, _) in enumerate(prog.fetch_ops)}
+    extra = waterfall_extra(run, prog)
+    rows: dict[tuple[int, int], int] = {}
+    table, kinds, seq = [], [], []
+    for ci, k in issue.expand_loops(prog.clauses, prog.trips):
+        clause = prog.clauses[ci]
+        key = (ci, k if (ci, k) in extra else -1)
+        if key not in rows:
+            if clause.kind == "fetch":
+                ticks = np.zeros(vectors, np.int64)
+                for ins in clause.instrs:
+                    c = costs[fetch_index[id(ins.fetch.fetch)]]
+                    per = c.per_vector if c.per_vector is not None else np.full(vectors, c.per_group)
+                    ticks += issue.to_ticks(per)
+            else:
+                issues = len(clause.instrs) + extra.get((ci, k), 0)
+                ticks = np.broadcast_to(np.int64(issues * clk_per * issue.TICKS_PER_CLK), (vectors,))
+            rows[key] = len(table)
+            table.append(ticks)
+            kinds.append(1 if clause.kind == "fetch" else 0)
+        seq.append(rows[key])
+    resident = occupancy.resident_vectors(int(m["gpr_ps"]), prog.gprs, int(m["max_vectors_per_simd"]))
+    lat = int(issue.to_ticks(m["tex_latency_clk"]))
+    end, alu_busy, tex_busy, waits = issue.xenos_issue(
+        np.asarray(seq, np.int64), np.asarray(kinds, np.int64), np.array(table, np.int64).reshape(len(table), vectors),
+        vectors, simds, resident, lat)
+    tex_bytes = fetch_memory_bytes(m, run, costs)
+    mem = memory.memory_clk({"texture": tex_bytes}, m.bytes_per_clk("mem_gbps"), caps)
+    busy = {"alu": issue.to_clk(alu_busy.max()), "texture": issue.to_clk(tex_busy), **floors, "memory": mem}
+    counts = {"alu_instructions": prog.alu_instructions, "fetch_instructions": prog.fetch_instructions,
+              "coissued": prog.coissued, "clauses": prog.clause_count, "gprs": prog.gprs,
+              "resident_vectors": resident, "vectors": vectors, "edram_bands": bands,
+              "issue_end_clk": issue.to_clk(end), "alu_idle_clk": issue.to_clk(waits)}
+    return finish_issue(run.draw.name, m, busy, issue.to_clk(end), cov.pixels, counts)
+
+
+def _quad_blocks(cov: Coverage) -> np.ndarray:
+    """The 8x8 block (index among the shaded vectors) of every shaded quad, quads block by block."""
+    live = cov.blocks(VECTOR_EDGE_PX)
+    index = np.full(live.shape, -1, np.int64)
+    index[live] = np.arange(int(live.sum()))
+    ys, xs = np.nonzero(cov.blocks(2))
+    per = VECTOR_EDGE_PX // 2
+    b = index[ys // per, xs // per]
+    return np.ascontiguousarray(b[np.lexsort((xs, ys, b))])
+
+
+def _cycle_rsx(m: Machine, run: DrawRun, prog, occ: float, floors: dict[str, int],
+               rt_bytes: int) -> DrawCost:
+    """The ``cycle`` level on RSX: every quad's passes issued on its pipe
+    (``units.issue.rsx_issue``); ROP and memory busy as at ``vector``, as floors."""
+    cov = run.draw.coverage
+    pipes = int(m["quad_pipes"])
+    eff = m["fragment_issue_efficiency"]
+    wide = m["tex_wide_rate_factor"]
+    group = VECTOR_EDGE_PX * VECTOR_EDGE_PX
+    costs = fetch_costs(m, run, prog.fetch_ops, True, group)
+    vectors = cov.vectors
+    # a quad's share of its pipe's texture units: 1/pipes of the units, 4 of the group's lanes
+    per_quad = [(c.per_vector if c.per_vector is not None else np.full(vectors, c.per_group))
+                * pipes * 4 / group for c in costs]
+    fetch_cost = (issue.to_ticks(np.array(per_quad)).reshape(len(costs), vectors) if costs
+                  else np.zeros((1, max(vectors, 1)), np.int64))
+    fetch_index = {id(op): k for k, (op, _) in enumerate(prog.fetch_ops)}
+    pass_ticks, pass_fetch = [], []
+    for pi, _ in issue.expand_loops(prog.passes, prog.trips):
+        p = prog.passes[pi]
+        f = -1 if p.tex is None else fetch_index[id(p.tex.fetch)]
+        slots = 1.0 if f < 0 else 1.0 / texture.rate_factor(prog.fetch_ops[f][0].texture.format, wide)
+        pass_ticks.append(int(issue.to_ticks(slots / eff)))
+        pass_fetch.append(f)
+    inflight = issue.rsx_inflight(m["tex_latency_clk"], occ)
+    lat = int(issue.to_ticks(m["tex_latency_clk"]))
+    end, slot, tex_slot, tex = issue.rsx_issue(
+        _quad_blocks(cov), np.asarray(pass_ticks, np.int64), np.asarray(pass_fetch, np.int64),
+        np.ascontiguousarray(fetch_cost), pipes, inflight, lat)
+    tex_bytes = fetch_memory_bytes(m, run, costs)
+    mem = memory.memory_clk({"texture": tex_bytes, "colour": rt_bytes}, m.bytes_per_clk("mem_gbps"), {})
+    busy = {"shader_units": issue.to_clk(slot), "texture": issue.to_clk(max(tex_slot, tex)),
+            **floors, "memory": mem}
+    counts = {"passes": prog.cycles, "tex_instructions": prog.tex_instructions,
+              "alu_ops": prog.alu_ops, "coissued": prog.coissued, "registers": prog.registers,
+              "occupancy": occ, "quads": cov.quads, "quads_in_flight": inflight,
+              "issue_end_clk": issue.to_clk(end)}
+    return finish_issue(run.draw.name, m, busy, issue.to_clk(end), cov.pixels, counts)
+
+
 def cost_resolve(m: Machine, name: str, width: int, height: int, src: Format, dst: Format,
                  level: str) -> DrawCost:
     """One Xenos resolve of a ``width`` x ``height`` EDRAM surface into a ``dst`` texture (one
     per predicated-tiling band when the surface does not fit in EDRAM)."""
     check_level(level)
+    # at ``cycle`` as at ``vector``: a fixed-function copy, nothing to issue
     rect = 1 if level == "roofline" else int(m["resolve_rect_px"])
     src_b, dst_b = resolve.resolve_bytes(width, height, src, dst, rect)
     bands = rop.predicated_tiles(width, height, [src], int(m["edram_tile_w_px"]),

@@ -20,7 +20,7 @@ from gpusim.machines import load_machine
 from gpusim.machines.schema import SCHEMA
 from gpusim.plots import rows_vs_published
 from gpusim.published import load_published
-from gpusim.reproduce import RowResult, all_rows, predict_rows, run_row, timed_levels
+from gpusim.reproduce import LevelRun, RowResult, all_rows, predict_rows, run_row, timed_levels
 from gpusim.views import _fmt_pub, atomic_write_text, write_png
 
 NOT_MODELLED = [
@@ -56,11 +56,6 @@ def _err(e: float | None) -> str:
     return "-" if e is None else f"{e:+.1f}%"
 
 
-def _median_max(rows: list[RowResult]) -> tuple[float, float, int]:
-    errs = [abs(r.error_pct) for r in rows if r.error_pct is not None]
-    return (float(np.median(errs)) if errs else math.nan, max(errs) if errs else math.nan, len(errs))
-
-
 def sensitivity(keys: list[tuple[str, str]], factors=(0.5, 2.0)) -> list[dict]:
     """For each model-choice constant: the largest change in any row when it is scaled."""
     base = {r.id: r.predicted for r in predict_rows(MAIN_LEVEL)}
@@ -90,48 +85,95 @@ def _breakdown(tech, row, machine_name: str) -> str:
     return "; ".join(parts)
 
 
-def write_report(out: Path, progress: bool = True) -> None:
+def levels_table(runs: list[LevelRun]) -> list[str]:
+    """The error-against-run-time table (markdown lines): one row per fidelity level."""
+    md = ["| level | published rows | median abs error | max abs error | simulation run time (s) |",
+          "|---|---|---|---|---|"]
+    for r in runs:
+        md.append(f"| `{r.level}` | {len(r.errors)} | {r.median_abs_error_pct:.1f}% | "
+                  f"{r.max_abs_error_pct:.1f}% | {r.run_s:.3f} |")
+    return md
+
+
+def work_precision_plot(runs: list[LevelRun], path: Path) -> None:
+    """Error on the published rows against the simulation's run time, one point per level (the
+    median abs error; the bar reaches the max), log-log (matplotlib, headless)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    for r in runs:
+        med, mx = r.median_abs_error_pct, r.max_abs_error_pct
+        ax.plot([r.run_s, r.run_s], [max(med, 1e-2), max(mx, 1e-2)], color="0.7", lw=1, zorder=1)
+        ax.scatter([r.run_s], [max(med, 1e-2)], s=40, zorder=2, label=f"{r.level} (median)")
+        ax.scatter([r.run_s], [max(mx, 1e-2)], s=30, marker="v", color="0.4", zorder=2)
+        ax.annotate(r.level, (r.run_s, max(med, 1e-2)), textcoords="offset points", xytext=(6, -10),
+                    fontsize=8)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("simulation run time over all rows (s)")
+    ax.set_ylabel("abs error on the published rows (%)")
+    ax.set_title("work-precision: median (dot) and max (triangle) error per fidelity level", fontsize=9)
+    ax.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    tmp = path.with_name(path.stem + ".tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    tmp.replace(path)
+
+
+def write_report(out: Path, progress: bool = True,
+                 levels: list[str] | None = None) -> dict[str, LevelRun]:
+    """The report; ``levels`` (default: every level, always with the main one) are costed and
+    timed in this one run, and returned."""
     published = load_published()
+    levels = list(levels or LEVELS)
+    if MAIN_LEVEL not in levels:
+        levels = [lv for lv in LEVELS if lv in levels or lv == MAIN_LEVEL]
     steps = tqdm(total=5, desc="reproduce", disable=not progress, unit="stage", leave=False)
-    by_level = timed_levels(list(LEVELS))
+    by_level = timed_levels(levels)
     steps.update()
     fits: list[Fit] = calibrate(MAIN_LEVEL)
     steps.update()
     loo = leave_one_out(MAIN_LEVEL)
     steps.update()
-    main_rows = by_level[MAIN_LEVEL][0]
+    main_rows = by_level[MAIN_LEVEL].rows
     rows_spec = all_rows()
 
     md = [f"# gpusim reproduction report (gpusim {__version__})", "",
           "Written by `gpusim reproduce --out reports`. Published figures: `reports/published.toml` "
           "(DICE, SIGGRAPH 2011, \"More Performance!\"). Main fidelity level: "
           f"`{MAIN_LEVEL}`.", ""]
-    md += ["## Error against run time, per fidelity level", "",
-           "| level | published rows | median abs error | max abs error | simulation run time (s) |",
-           "|---|---|---|---|---|"]
-    for lv in LEVELS:
-        rows, secs = by_level[lv]
-        med, mx, n = _median_max(rows)
-        md.append(f"| `{lv}` | {n} | {med:.1f}% | {mx:.1f}% | {secs:.3f} |")
-    md += ["", "Run times are of the cost model on cached images and traces, measured in this run.", ""]
-    rows_vs_published({lv: by_level[lv][0] for lv in LEVELS}, out / "reproduction.png")
+    md += ["## Error against run time, per fidelity level", ""] + levels_table(list(by_level.values()))
+    md += ["", "Run times are of each level's cost model over every row, measured in this run "
+           "(`gpusim reproduce --levels all`) after the images, traces and fetch cache lines the "
+           "levels share were computed once. The `cycle` level simulates issue event by event "
+           "(gpusim/units/issue.py): Xenos vectors on the SIMDs and the shared texture unit with "
+           "GPR-limited residency and fetch latency, RSX quads on the quad pipes with "
+           "register-limited quads in flight; ROP and memory busy are the `vector` level's, as "
+           "floors.", ""]
+    work_precision_plot(list(by_level.values()), out / "work_precision.png")
+    md += ["![error against run time](work_precision.png)", ""]
+    rows_vs_published({lv: r.rows for lv, r in by_level.items()}, out / "reproduction.png")
     md += ["![predicted against published](reproduction.png)", ""]
 
     md += ["## Every row", "",
            "Error: relative to the published number (0 inside a published range). LOO: the error "
            "when every fitted constant that trained on the row is refitted without it.", "",
-           "| row id | published | " + " | ".join(f"{lv}" for lv in LEVELS) +
+           "| row id | published | " + " | ".join(f"{lv}" for lv in levels) +
            f" | error ({MAIN_LEVEL}) | LOO error | bottleneck |",
-           "|---|---|" + "---|" * len(LEVELS) + "---|---|---|"]
-    preds = {lv: {r.id: r for r in by_level[lv][0]} for lv in LEVELS}
+           "|---|---|" + "---|" * len(levels) + "---|---|---|"]
+    preds = {lv: {r.id: r for r in by_level[lv].rows} for lv in levels}
     csv_rows = []
     for r in main_rows:
         pub = published.get(r.id)
         loo_err = pub.error_pct(loo[r.id]) if r.id in loo else None
-        cells = " | ".join(f"{preds[lv][r.id].predicted:.4f}" for lv in LEVELS)
+        cells = " | ".join(f"{preds[lv][r.id].predicted:.4f}" for lv in levels)
         md.append(f"| `{r.id}` | {_fmt_pub(r.published)} | {cells} | {_err(r.error_pct)} | "
                   f"{_err(loo_err)} | {r.bottleneck} |")
-        for lv in LEVELS:
+        for lv in levels:
             x = preds[lv][r.id]
             csv_rows.append({**x.to_json(), "published": _fmt_pub(x.published),
                              "loo_error_pct": loo_err if lv == MAIN_LEVEL else None})
@@ -183,6 +225,7 @@ def write_report(out: Path, progress: bool = True) -> None:
     steps.close()
     atomic_write_text(out / "reproduction.md", "\n".join(md))
     atomic_write_text(out / "reproduction.csv", pd.DataFrame(csv_rows).to_csv(index=False))
+    return by_level
 
 
 def _technique_sections(out: Path) -> list[str]:

@@ -5,13 +5,16 @@
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
+import numpy as np
 import pandas as pd
 
 from gpusim.frame import FrameResult
-from gpusim.levels import MAIN_LEVEL, check_level
+from gpusim.errors import GpusimError
+from gpusim.levels import LEVELS, MAIN_LEVEL, check_level
 from gpusim.machines import Machine, load_machine
 from gpusim.params import make_params
 from gpusim.published import Published, load_published
@@ -97,14 +100,59 @@ def predict_rows(level: str = MAIN_LEVEL, machines: dict[str, Machine] | None = 
     return out
 
 
-def timed_levels(levels: list[str]) -> dict[str, tuple[list[RowResult], float]]:
-    """Each level's row results and the wall time its simulation took (images cached first)."""
+@dataclass(frozen=True)
+class LevelRun:
+    """One fidelity level's rows and the wall time its cost model took over all of them."""
+
+    level: str
+    rows: list[RowResult]
+    run_s: float
+
+    @property
+    def errors(self) -> list[float]:
+        return [abs(r.error_pct) for r in self.rows if r.error_pct is not None]
+
+    @property
+    def median_abs_error_pct(self) -> float:
+        return float(np.median(self.errors)) if self.errors else math.nan
+
+    @property
+    def max_abs_error_pct(self) -> float:
+        return max(self.errors) if self.errors else math.nan
+
+    def to_json(self) -> dict:
+        return {"level": self.level, "published_rows": len(self.errors),
+                "median_abs_error_pct": self.median_abs_error_pct,
+                "max_abs_error_pct": self.max_abs_error_pct, "run_s": self.run_s,
+                "rows": [r.to_json() for r in self.rows]}
+
+
+def parse_levels(text: str) -> list[str]:
+    """``all`` or a comma-separated list of fidelity levels, in the ladder's order."""
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    if not names:
+        raise GpusimError("--levels: expected 'all' or a comma-separated list of levels")
+    if names == ["all"]:
+        return list(LEVELS)
+    for n in names:
+        check_level(n)
+    return [lv for lv in LEVELS if lv in names]
+
+
+def timed_levels(levels: list[str]) -> dict[str, LevelRun]:
+    """Each level's rows and the wall time its cost model took, measured in one run.
+
+    Images, traces and (when a level uses real addresses) the cache lines of the fetches are
+    computed once before any level is timed, so each time is its own cost model's: the work
+    shared by the levels is not charged to whichever level happens to run first.
+    """
+    warm = MAIN_LEVEL if any(lv in ("vector", "cycle") for lv in levels) else levels[0]
+    predict_rows(warm)
     out = {}
-    predict_rows(levels[0])  # warm the machine-independent image cache, so levels compare fairly
     for lv in levels:
         t0 = time.perf_counter()
         rows = predict_rows(lv)
-        out[lv] = (rows, time.perf_counter() - t0)
+        out[lv] = LevelRun(lv, rows, time.perf_counter() - t0)
     return out
 
 

@@ -611,6 +611,8 @@ def test_doubling_the_draw_doubles_busy_clk(mname, level, taps, filt):
     tol = taps + 2
     for unit, clk in a.busy_clk.items():
         assert abs(2 * clk - b.busy_clk[unit]) <= tol, (unit, a.busy_clk, b.busy_clk)
+    if level == "cycle":  # issue simulated: the pipes' fill and drain are stall (tests/test_cycle.py)
+        return
     assert a.stall_clk == 0 and b.stall_clk == 0
     assert abs(2 * a.total_clk - b.total_clk) <= tol
 
