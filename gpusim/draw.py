@@ -196,7 +196,10 @@ def fetch_memory_bytes(machine: Machine, run: DrawRun, costs: list[FetchCost]) -
     mem_bytes = 0
     for name, parts in lines_by_tex.items():
         if parts:
-            mem_bytes += int(np.unique(np.concatenate(parts)).size) * line_bytes
+            key = ("distinct_lines", name, line_bytes, int(machine["tex_tile_texels"]), len(parts))
+            if key not in run.lines:  # cached beside the lines: the same for every level using them
+                run.lines[key] = int(np.unique(np.concatenate(parts)).size)
+            mem_bytes += run.lines[key] * line_bytes
         else:
             mem_bytes += texture.texture_bytes(run.draw.textures[name])
     return mem_bytes
@@ -205,7 +208,14 @@ def fetch_memory_bytes(machine: Machine, run: DrawRun, costs: list[FetchCost]) -
 def waterfall_extra(run: DrawRun, prog) -> dict[tuple[int, int], np.ndarray]:
     """(clause index, run of its loop body) -> extra issues per shaded vector of that clause's
     instructions whose a0-relative constant differs across the vector's lanes, from the
-    per-pixel indices the evaluated shader used."""
+    per-pixel indices the evaluated shader used (cached on the run, with its lines)."""
+    key = ("waterfall", id(prog))
+    if key not in run.lines:
+        run.lines[key] = _waterfall_extra(run, prog)
+    return run.lines[key]
+
+
+def _waterfall_extra(run: DrawRun, prog) -> dict[tuple[int, int], np.ndarray]:
     out: dict[tuple[int, int], np.ndarray] = {}
     for ci, clause in enumerate(prog.clauses):
         if clause.kind != "alu":
@@ -424,8 +434,10 @@ def _cycle_rsx(m: Machine, run: DrawRun, prog, occ: float, floors: dict[str, int
         pass_fetch.append(f)
     inflight = issue.rsx_inflight(m["tex_latency_clk"], occ)
     lat = int(issue.to_ticks(m["tex_latency_clk"]))
+    if ("quad_blocks",) not in run.lines:  # coverage only: cached with the lines
+        run.lines[("quad_blocks",)] = _quad_blocks(cov)
     end, slot, tex_slot, tex = issue.rsx_issue(
-        _quad_blocks(cov), np.asarray(pass_ticks, np.int64), np.asarray(pass_fetch, np.int64),
+        run.lines[("quad_blocks",)], np.asarray(pass_ticks, np.int64), np.asarray(pass_fetch, np.int64),
         np.ascontiguousarray(fetch_cost), pipes, inflight, lat)
     tex_bytes = fetch_memory_bytes(m, run, costs)
     mem = memory.memory_clk({"texture": tex_bytes, "colour": rt_bytes}, m.bytes_per_clk("mem_gbps"), {})
