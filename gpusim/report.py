@@ -102,6 +102,7 @@ def work_precision_plot(runs: list[LevelRun], path: Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker  # noqa: F401  (FormatStrFormatter)
 
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
     for r in runs:
@@ -113,6 +114,10 @@ def work_precision_plot(runs: list[LevelRun], path: Path) -> None:
                     fontsize=8)
     ax.set_xscale("log")
     ax.set_yscale("log")
+    for axis in (ax.xaxis, ax.yaxis):
+        axis.set_major_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
+    ax.xaxis.set_minor_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
+    ax.yaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
     ax.set_xlabel("simulation run time over all rows (s)")
     ax.set_ylabel("abs error on the published rows (%)")
     ax.set_title("work-precision: median (dot) and max (triangle) error per fidelity level", fontsize=9)
@@ -148,7 +153,7 @@ def write_report(out: Path, progress: bool = True,
           f"`{MAIN_LEVEL}`.", ""]
     md += ["## Error against run time, per fidelity level", ""] + levels_table(list(by_level.values()))
     md += ["", "Run times are of each level's cost model over every row, measured in this run "
-           "(`gpusim reproduce --levels all`) after the images, traces and fetch cache lines the "
+           "(as `gpusim reproduce --levels all` measures them) after the images, traces and fetch cache lines the "
            "levels share were computed once. The `cycle` level simulates issue event by event "
            "(gpusim/units/issue.py): Xenos vectors on the SIMDs and the shared texture unit with "
            "GPR-limited residency and fetch latency, RSX quads on the quad pipes with "

@@ -106,7 +106,7 @@ BAD = {
     "out_in_proc": (RUN + ["--out", "/proc/x"], "/proc/x"),
     "unknown_subcommand": (["frobnicate"], "frobnicate"),
     "missing_machine": (["run", "ssao_blur"], "--machine"),
-    "unknown_level": (RUN + ["--level", "cycle"], "cycle"),
+    "unknown_level": (RUN + ["--level", "rtl"], "rtl"),
 }
 
 
