@@ -6,7 +6,6 @@ per-pass costs, the scheduled listings and the images the kernels computed.
 """
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
@@ -20,7 +19,7 @@ from gpusim.machines import load_machine
 from gpusim.machines.schema import SCHEMA
 from gpusim.plots import rows_vs_published
 from gpusim.published import load_published
-from gpusim.reproduce import LevelRun, RowResult, all_rows, predict_rows, run_row, timed_levels
+from gpusim.reproduce import LevelRun, all_rows, predict_rows, run_row, timed_levels
 from gpusim.views import _fmt_pub, atomic_write_text, write_png
 
 NOT_MODELLED = [
