@@ -416,6 +416,7 @@ def _tiled_sections(out: Path) -> list[str]:
     pub = load_published()
     p_pt, p_sp = (pub[f"tiled_lighting.{k}.x360.total_ms"].value for k in ("point", "point_spec"))
     p_ds = pub["tiled_lighting.classification.x360.total_ms"].value
+    cyc = td.run(make_params(td.Params, every), x360, "cycle")
     merged = []
     for spec in (False, True):
         prm = make_params(td.Params, {**every, "specular": spec})
@@ -426,7 +427,11 @@ def _tiled_sections(out: Path) -> list[str]:
            f"instead, the point row would be {merged[0]:.3f} ms ({100 * (merged[0] / p_pt - 1):+.1f}%) "
            f"and point + spec {merged[1]:.3f} ms ({100 * (merged[1] / p_sp - 1):+.1f}%). That "
            "difference rests on draws not sharing the SIMDs (a draw's vectors finish before the "
-           "next draw's start), which no public source confirms.", ""]
+           "next draw's start), which no public source confirms. If they do not share them, each "
+           "draw also pays its fill and drain, which only the `cycle` level simulates: "
+           f"{td.metric(cyc, 'lighting_ms'):.3f} ms for the point row "
+           f"({100 * (td.metric(cyc, 'lighting_ms') / p_pt - 1):+.1f}%). The published figure lies "
+           "between the merged draw and the cycle level's serial draws.", ""]
     base = td.run(make_params(td.Params, every), x360, MAIN_LEVEL)
     md += ["| DS / C step | ms | bottleneck | busy clk |", "|---|---|---|---|"]
     for q in base.passes:
