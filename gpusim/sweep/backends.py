@@ -134,12 +134,13 @@ def connect(address: str, timeout_s: float):
         raise GpusimError(f"cannot reach the Dask scheduler at {address}: {why[:200]}") from None
 
 
-def run_dask(tasks: Iterable, address: str, timeout_s: float = 5.0) -> Iterator[dict]:
-    """Rows from the Dask cluster at ``address``. A task Dask gives up on (a worker killed
-    under it twice) is a failed row with Dask's error."""
+def run_dask(tasks: Iterable, client) -> Iterator[dict]:
+    """Rows from the Dask cluster of ``client`` (from ``connect``, made before the sweep starts
+    so that an unreachable scheduler stops it before any output); the client is closed at the
+    end. A task Dask gives up on (a worker killed under it twice) is a failed row with Dask's
+    error."""
     from dask.distributed import as_completed
 
-    client = connect(address, timeout_s)
     try:
         workers = max(1, sum(client.nthreads().values()))
         queue = iter(tasks)

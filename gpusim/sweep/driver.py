@@ -64,7 +64,7 @@ def run_sweep(spec: str | Path | dict | SweepSpec, out: str | Path | None = None
     todo = [p for p in points if p.key not in store.done]
     tasks = ((p, machines[(p.machine, p.machine_set)]) for p in todo)
     if scheduler:
-        rows = backends.run_dask(tasks, scheduler, connect_timeout_s)
+        rows = backends.run_dask(tasks, backends.connect(scheduler, connect_timeout_s))
     else:
         n = min(workers or backends.default_workers(), max(1, len(todo)))
         rows = backends.run_serial(tasks) if n == 1 else backends.run_pool(tasks, n)
