@@ -443,7 +443,10 @@ def _tiled_sections(out: Path) -> list[str]:
     md += ["", f"DS with resolves: **{ds_ms:.3f} ms** against the published {p_ds} ms "
            f"({100 * (ds_ms / p_ds - 1):+.1f}%); the first pass is bound by the 16 GB/s texture "
            f"client reading the 720p D24 depth and material target once, and the resolves of a "
-           f"64bpp min/max target. C: {c_ms:.4f} ms for 8 lights (2 columns x 920 tiles).", "",
+           f"64bpp min/max target. C: {c_ms:.4f} ms for 8 lights (2 columns x 920 tiles). The "
+           f"missing {p_ds - ds_ms:.2f} ms is not explained: reading more of the G-buffer in the "
+           "first pass, or more passes, would add it, but the talk describes neither, and nothing "
+           "is fitted to the row.", "",
            "| shader | ms (x360) | ALU instructions | co-issued | GPRs | bottleneck |",
            "|---|---|---|---|---|---|"]
     listings = [t for k, t in base.listings.items() if not k.startswith("light_")]
