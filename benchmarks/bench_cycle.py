@@ -61,6 +61,7 @@ def main() -> None:
     tot_clk = tot_s = tot_kernel_s = 0.0
     print(f"{'machine':7s} {'draw':22s} {'simulated clk':>13s} {'cost_draw ms':>12s} "
           f"{'kernel ms':>9s} {'clk/s (kernel)':>14s}")
+    by_name: dict[tuple[str, str], list[float]] = {}
     for m, run in draws:
         c = cost_draw(m, run, "cycle")  # compiles (first call) and warms
         clk = c.counts["issue_end_clk"]
@@ -70,7 +71,14 @@ def main() -> None:
         tot_clk += clk
         tot_s += whole
         tot_kernel_s += alone
-        print(f"{m.name:7s} {run.draw.name:22s} {clk:13d} {whole * 1e3:12.2f} {alone * 1e3:9.2f} "
+        acc = by_name.setdefault((m.name, run.draw.name), [0, 0.0, 0.0, 0])
+        acc[0] += clk
+        acc[1] += whole
+        acc[2] += alone
+        acc[3] += 1
+    for (mname, dname), (clk, whole, alone, n) in by_name.items():
+        label = dname if n == 1 else f"{dname} x{n}"  # the tile draws of one light shader
+        print(f"{mname:7s} {label:22s} {clk:13d} {whole * 1e3:12.2f} {alone * 1e3:9.2f} "
               f"{clk / alone:14.3g}")
     print(f"{len(draws)} draws, {tot_clk:.0f} simulated clk: cost_draw(cycle) {tot_s:.3f} s = "
           f"{tot_clk / tot_s:.3g} clk/s; kernels alone {tot_kernel_s:.3f} s = "
