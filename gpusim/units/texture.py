@@ -43,9 +43,9 @@ def tiled_address(x: np.ndarray, y: np.ndarray, width: int, bytes_per_texel: int
 
 
 @njit(cache=True)
-def _lines_kernel(u, v, live, edge, bilinear, width, height, bpt, tile, line_bytes, stamp):
-    """Per live block: distinct cache lines of its lanes' footprints. ``stamp[line]`` holds the
-    last block that touched the line (-1: never), so a line counts once per block."""
+def _lines_kernel(u, v, live, edge, bilinear, width, height, bpt, tile, line_bytes, stamp, line_base):
+    """Per live block: distinct cache lines of its lanes' footprints. ``stamp[line - line_base]``
+    holds the last block that touched the line (-1: never), so a line counts once per block."""
     H, W = u.shape
     by, bx = live.shape
     tiles_x = (width + tile - 1) // tile
@@ -72,8 +72,8 @@ def _lines_kernel(u, v, live, edge, bilinear, width, height, bpt, tile, line_byt
                         y = min(max(y0 + (t >> 1), 0), height - 1)
                         tid = (y // tile) * tiles_x + (x // tile)
                         line = (tid * tile * tile + (y % tile) * tile + (x % tile)) * bpt // line_bytes
-                        if stamp[line] != k:
-                            stamp[line] = k
+                        if stamp[line - line_base] != k:
+                            stamp[line - line_base] = k
                             distinct += 1
             out[k] = distinct
             k += 1
@@ -90,11 +90,26 @@ def lines_per_vector(u: np.ndarray, v: np.ndarray, tex: TextureBinding, filt: st
     """
     w, h = tex.width, tex.height
     bpt = tex.format.bytes_per_texel
-    tiles = -(-w // tile) * -(-h // tile)
-    stamp = np.full(tiles * tile * tile * bpt // line_bytes + 1, -1, dtype=np.int64)
     u = np.nan_to_num(np.asarray(u, np.float64), nan=0.0, posinf=w, neginf=0.0)
     v = np.nan_to_num(np.asarray(v, np.float64), nan=0.0, posinf=h, neginf=0.0)
+    first, last = _line_span(u, v, w, h, bpt, tile, line_bytes)
+    stamp = np.full(last - first + 1, -1, dtype=np.int64)
     live = np.ascontiguousarray(coverage.blocks(VECTOR_EDGE_PX))
     per_vector = _lines_kernel(np.ascontiguousarray(u), np.ascontiguousarray(v), live, VECTOR_EDGE_PX,
-                               filt == "bilinear", w, h, bpt, tile, line_bytes, stamp)
-    return per_vector, np.flatnonzero(stamp >= 0)
+                               filt == "bilinear", w, h, bpt, tile, line_bytes, stamp, first)
+    return per_vector, np.flatnonzero(stamp >= 0) + first
+
+
+def _line_span(u, v, width: int, height: int, bpt: int, tile: int, line_bytes: int) -> tuple[int, int]:
+    """The first and last line any footprint in the texel rectangle of ``u``, ``v`` can touch
+    (a bilinear footprint one texel either way), so a small draw's bookkeeping stays small."""
+    if u.size == 0:
+        return 0, 0
+    tiles_x = -(-width // tile)
+    x0 = min(max(int(np.floor(u.min())) - 1, 0), width - 1)
+    x1 = min(max(int(np.floor(u.max())) + 1, 0), width - 1)
+    y0 = min(max(int(np.floor(v.min())) - 1, 0), height - 1)
+    y1 = min(max(int(np.floor(v.max())) + 1, 0), height - 1)
+    t_first = (y0 // tile) * tiles_x + x0 // tile
+    t_last = (y1 // tile) * tiles_x + x1 // tile
+    return t_first * tile * tile * bpt // line_bytes, ((t_last + 1) * tile * tile * bpt - 1) // line_bytes
