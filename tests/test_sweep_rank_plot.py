@@ -90,6 +90,8 @@ def test_plot_writes_a_png(results, tmp_path, capsys):
     assert main(["plot", str(results), "--x", "variant", "--y", "shader_ms", "--out",
                  str(tmp_path / "c.png")]) == 0
     assert (tmp_path / "c.png").read_bytes()[:8] == PNG_MAGIC
+    assert main(["plot", str(results), "--x", "variant", "--where", "width=640", "--out",
+                 str(tmp_path / "w.png")]) == 0  # a number matches a numeric column
     assert "wrote" in capsys.readouterr().out
 
 
@@ -99,6 +101,7 @@ def test_plot_writes_a_png(results, tmp_path, capsys):
     (["--x", "width", "--hue", "colour"], "--hue colour"),
     (["--x", "width", "--where", "machine=pc"], "no point matches"),
     (["--x", "width", "--where", "machine"], "expected COLUMN=VALUE"),
+    (["--x", "variant", "--where", "width=wide"], "holds numbers"),
 ])
 def test_plot_bad_input_one_line(results, tmp_path, capsys, args, match):
     assert main(["plot", str(results), *args, "--out", str(tmp_path / "p.png")]) == 2
@@ -111,3 +114,24 @@ def test_plot_missing_results(tmp_path, capsys):
     assert main(["plot", str(tmp_path / "none.csv"), "--x", "width", "--out",
                  str(tmp_path / "p.png")]) == 2
     assert "not found" in capsys.readouterr().err
+
+
+def test_rank_checks_never_mix_the_metrics_of_one_table():
+    """The tiled_lighting table holds Light rows (lighting_ms) and the DS row
+    (classification_ms): they are ranked apart, so DS cannot pad the lighting rows' tau."""
+    import dataclasses
+
+    import pandas as pd
+
+    from gpusim.params import make_params
+    from passes import tiled_deferred as td
+
+    recs = []
+    for k, spec in enumerate((False, True)):
+        p = dataclasses.asdict(make_params(td.Params, {**td.EVERY_TILE, "specular": spec}))
+        recs.append({"point": k, "technique": td.NAME, "machine": "x360", "level": "vector",
+                     "status": "ok", **p, "lighting_ms": 4.0 + 4 * k, "classification_ms": 1.0})
+    checks = rank_checks(pd.DataFrame(recs))
+    assert [c.row_ids for c in checks] == [("tiled_lighting.point.x360.total_ms",
+                                            "tiled_lighting.point_spec.x360.total_ms")]
+    assert checks[0].tau == 1.0

@@ -92,8 +92,10 @@ def test_scenes_go_to_the_scene_parameter():
     (spec(samples=3), "only for mode"),
     (spec(machines=["x360"]), "not both"),
     (spec(colour="red"), "unknown key"),
+    (spec(technique="ssao", params={}, scenes=["nosuchscene", "boxes"]), "unknown scene .nosuchscene."),
 ])
 def test_bad_specs_are_one_line_errors(doc, match):
+    """Everything is checked when the spec loads, before a point runs or a file is written."""
     with pytest.raises(GpusimError, match=match) as err:
         load_spec(doc)
     assert "\n" not in str(err.value)

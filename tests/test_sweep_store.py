@@ -133,6 +133,11 @@ def test_a_failing_point_is_recorded_and_the_sweep_goes_on(tmp_path, monkeypatch
     assert set(bad["error"]) == {"RuntimeError: synthetic failure second line"}
     assert bad["total_ms"].isna().all() and (bad["width"] == 32).all()
     assert (load_results(out)["status"] == "failed").sum() == 4
+    monkeypatch.setattr(ssao_blur, "run", real)  # the cause goes away: a rerun retries them
+    again = run_sweep(SMALL, out, workers=1)
+    assert again.attrs["run_now"] == 4 and len(again) == 24 and (again["status"] == "ok").all()
+    stored = load_results(out)
+    assert len(stored) == 24 and stored["key"].is_unique and (stored["status"] == "ok").all()
 
 
 def test_resume_refuses_a_different_sweep(tmp_path):

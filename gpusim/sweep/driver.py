@@ -33,7 +33,14 @@ def sweep_meta(spec: SweepSpec) -> dict:
     from gpusim.machines import load_machine
 
     machines = {m: load_machine(m, dict(spec.machine_set)).resolved() for m in spec.machines}
-    text = spec.to_toml() + json.dumps(machines, sort_keys=True)
+    scenes = {}  # a scene file edited between runs makes a different sweep
+    for axis in spec.axes:
+        if axis.name == "scene":
+            for v in axis.values:
+                if Path(str(v)).is_file():
+                    scenes[str(v)] = hashlib.sha256(Path(str(v)).read_bytes()).hexdigest()
+    version = getattr(gpusim, "__version__", "")
+    text = spec.to_toml() + json.dumps([machines, scenes, version], sort_keys=True)
     return {"gpusim_version": getattr(gpusim, "__version__", ""), "name": spec.name,
             "technique": spec.technique, "points": spec.size,
             "fingerprint": hashlib.sha256(text.encode()).hexdigest()[:20], "machines": machines}

@@ -31,7 +31,13 @@ def _where(df: pd.DataFrame, where: list[str]) -> pd.DataFrame:
         col, val = (s.strip() for s in item.split("=", 1))
         if col not in df:
             raise GpusimError(f"--where: no column {col!r} in the results")
-        df = df[df[col].astype(str).str.lower() == val.lower()]
+        if pd.api.types.is_numeric_dtype(df[col]) and not pd.api.types.is_bool_dtype(df[col]):
+            try:
+                df = df[df[col] == float(val)]  # 64 matches a swept machine constant's 64.0
+            except ValueError:
+                raise GpusimError(f"--where {item!r}: column {col} holds numbers") from None
+        else:
+            df = df[df[col].astype(str).str.lower() == val.lower()]
         if df.empty:
             raise GpusimError(f"--where {item}: no point matches")
     return df

@@ -22,6 +22,7 @@ class Crossing:
     level: str
     model: float
     published: float | tuple[float, float]
+    metric: str = "total_ms"  # the technique metric the row compares
 
     @property
     def published_mid(self) -> float:
@@ -110,7 +111,7 @@ def crossings(df: pd.DataFrame, metric: str | None = None) -> list[Crossing]:
         for rec in cand.to_dict("records"):
             if all(_same(rec[k], v) for k, v in want.items()):
                 out.append(Crossing(rid, int(rec["point"]), str(rec["level"]),
-                                    float(rec[row.metric]), pub.value))
+                                    float(rec[row.metric]), pub.value, row.metric))
     return out
 
 
@@ -121,13 +122,13 @@ def table_of(row_id: str) -> str:
 
 
 def rank_checks(df: pd.DataFrame) -> list[RankCheck]:
-    """Kendall's tau of model against published order, per table and level, wherever the sweep
-    crosses at least two published rows of the table."""
-    groups: dict[tuple[str, str], list[Crossing]] = {}
-    for c in crossings(df):
-        groups.setdefault((table_of(c.row_id), c.level), []).append(c)
+    """Kendall's tau of model against published order, per table, metric and level, wherever
+    the sweep crosses at least two published rows of the table that compare the same metric."""
+    groups: dict[tuple[str, str, str], list[Crossing]] = {}
+    for c in crossings(df):  # rows of one table compare one metric (not DS against Light)
+        groups.setdefault((table_of(c.row_id), c.metric, c.level), []).append(c)
     out = []
-    for (table, level), cs in sorted(groups.items()):
+    for (table, _, level), cs in sorted(groups.items()):
         if len(cs) < 2:
             continue
         cs.sort(key=lambda c: c.row_id)

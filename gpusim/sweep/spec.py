@@ -287,6 +287,14 @@ def parse_spec(doc: dict, where: str, default_name: str = "sweep") -> SweepSpec:
             vals = tuple(parsed)
             if len(set(vals)) != len(vals):
                 raise GpusimError(f"{where}: params.{name} lists a value twice")
+            if name == "scene":
+                from gpusim.scene.format import load_scene
+
+                for v in vals:  # an unknown or malformed scene stops the sweep before it runs
+                    try:
+                        load_scene(v)
+                    except GpusimError as exc:
+                        raise GpusimError(f"{where}: {exc}") from None
         axes.append(Axis(name, vals))
 
     mode = doc.get("mode", "grid")
@@ -339,9 +347,21 @@ def expand(spec: SweepSpec) -> list[Point]:
     if spec.mode == "grid" or spec.samples >= n:
         flats = range(n)
     else:
-        rng = np.random.default_rng(spec.seed)
-        flats = sorted(int(i) for i in rng.choice(n, size=spec.samples, replace=False))
+        flats = sorted(_sample(n, spec.samples, spec.seed))
     return [_decode(spec, f, i) for i, f in enumerate(flats)]
+
+
+def _sample(n: int, k: int, seed: int) -> list[int]:
+    """``k`` distinct flat indices of ``range(n)``, seeded; grids past int64 (many wide axes)
+    are sampled with Python's arbitrary-precision generator."""
+    if n < 2 ** 62:
+        return [int(i) for i in np.random.default_rng(seed).choice(n, size=k, replace=False)]
+    import random
+
+    rng, seen = random.Random(seed), set()
+    while len(seen) < k:
+        seen.add(rng.randrange(n))
+    return list(seen)
 
 
 RESERVED_COLUMNS = ("point", "key", "technique", "machine", "level", "status", "error", "total_ms",

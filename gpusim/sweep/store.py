@@ -168,7 +168,17 @@ def load_results(path: str | Path) -> pd.DataFrame:
         return df
     if "key" not in df:
         raise GpusimError(f"{path} is not a gpusim sweep results file (no key column)")
-    df = typed(df.drop_duplicates("key", keep="first"))
+    return latest(typed(df))
+
+
+def latest(df: pd.DataFrame) -> pd.DataFrame:
+    """One row per key, in point order: a finished row over a failed one (a rerun retries
+    failed points and appends their new row), else the first written."""
+    if "status" in df:
+        rank = (df["status"] == "ok").astype(int)
+        order = rank.sort_values(ascending=False, kind="stable").index
+        df = df.loc[order]
+    df = df.drop_duplicates("key", keep="first")
     return df.sort_values("point", kind="stable").reset_index(drop=True)
 
 
@@ -179,11 +189,15 @@ class MemoryStore:
 
     def __init__(self):
         self.rows: list[dict] = []
-        self.done: set[str] = set()
+        self.done: set[str] = set()  # finished keys
+        self.tried: set[str] = set()  # keys with a row, finished or failed
 
     def append(self, row: dict) -> None:
+        self.rows = [r for r in self.rows if r["key"] != row["key"]] if row["key"] in self.tried else self.rows
         self.rows.append(row)
-        self.done.add(row["key"])
+        self.tried.add(row["key"])
+        if row.get("status") != "failed":
+            self.done.add(row["key"])
 
     def close(self) -> None:
         pass
@@ -191,11 +205,12 @@ class MemoryStore:
     def frame(self) -> pd.DataFrame:
         if not self.rows:
             return pd.DataFrame()
-        return typed(pd.DataFrame(self.rows)).sort_values("point", kind="stable").reset_index(drop=True)
+        return latest(typed(pd.DataFrame(self.rows)))
 
 
 class FileStore(MemoryStore):
-    """A results file plus its spec and meta sidecars; ``done`` holds the keys already there."""
+    """A results file plus its spec and meta sidecars; ``done`` holds the keys already finished
+    there (a failed point is run again by the next run of the same sweep)."""
 
     def __init__(self, path: str | Path, spec_toml: str, meta: dict, compact_s: float = 2.0):
         super().__init__()
@@ -218,7 +233,8 @@ class FileStore(MemoryStore):
             raise GpusimError(f"cannot open results file {self.path}: {exc.strerror or exc}") from None
         existing = self._existing()
         self.rows = existing.to_dict("records") if not existing.empty else []
-        self.done = {r["key"] for r in self.rows}
+        self.done = {r["key"] for r in self.rows if r.get("status") != "failed"}  # failed: retried
+        self.tried = {r["key"] for r in self.rows}
         self.columns = list(existing.columns) if self.fmt == "csv" else []
         if self.fmt == "parquet" and self.journal.exists():
             self._compact()
