@@ -422,6 +422,7 @@ def _cycle_xenos(m: Machine, run: DrawRun, prog, floors: dict[str, int], caps: d
         seq.append(rows[key])
     resident = occupancy.resident_vectors(int(m["gpr_ps"]), prog.gprs, int(m["max_vectors_per_simd"]))
     lat = int(issue.to_ticks(m["tex_latency_clk"]))
+    issue.check_xenos_range(table, seq, vectors, lat)
     end, alu_busy, tex_busy, waits = issue.xenos_issue(
         np.asarray(seq, np.int64), np.asarray(kinds, np.int64), np.array(table, np.int64).reshape(len(table), vectors),
         vectors, simds, resident, lat)

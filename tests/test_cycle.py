@@ -327,3 +327,20 @@ def test_reproduce_levels_json(capsys):
         assert o["max_abs_error_pct"] == pytest.approx(max(errs))
         assert o["median_abs_error_pct"] == pytest.approx(float(np.median(errs)))
         assert all(r["level"] == o["level"] for r in o["rows"])
+
+
+def test_event_keys_that_could_overflow_are_refused_not_wrong():
+    """Keys are tick * vectors + vector in int64: a 4096x4096 draw (262144 vectors) with 50
+    fetch rounds of a 10000-clock latency could pass 2^63, so it is refused with one line;
+    the same program on 1000 vectors is simulated exactly."""
+    from gpusim.errors import GpusimError
+
+    V, lat = 262_144, 10_000 * issue.TICKS_PER_CLK
+    table = [np.full(V, 960, np.int64), np.full(V, 960 * 4, np.int64)]
+    with pytest.raises(GpusimError, match="too long for the cycle level"):
+        issue.check_xenos_range(table, [0, 1] * 50, V, lat)
+    small = [t[:1000] for t in table]
+    issue.check_xenos_range(small, [0, 1] * 50, 1000, lat)
+    end, *_ = issue.xenos_issue(np.array([0, 1] * 50, np.int64), np.array([1, 0], np.int64),
+                                np.vstack(small), 1000, 3, 1, lat)
+    assert issue.to_clk(end) == -(-1000 // 3) * 50 * (1 + 10_000 + 4)

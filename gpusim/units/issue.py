@@ -27,6 +27,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+from gpusim.errors import GpusimError
 from numba import njit
 
 TICKS_PER_CLK = 960  # [D] fixed-point unit: a multiple of 4, 6, 16 and 96 (lines/clk, eff 0.768)
@@ -91,6 +93,17 @@ def _pop(h, n):
         h[i], h[m] = h[m], h[i]
         i = m
     return top, n
+
+
+def check_xenos_range(table, seq, vectors: int, latency_ticks: int) -> None:
+    """``xenos_issue`` keys its events ``tick * vectors + vector`` in int64: refuse a draw whose
+    fully serial time (every clause of every vector one after another, each fetch waiting its
+    latency) could overflow that, rather than return a wrong time."""
+    per_row = [int(np.asarray(t, np.int64).sum()) for t in table]
+    serial = sum(per_row[r] for r in seq) + len(seq) * vectors * int(latency_ticks)
+    if (serial + 1) * max(1, vectors) >= 2 ** 63:
+        raise GpusimError(f"the draw is too long for the cycle level's event keys ({vectors} vectors, "
+                          f"up to {serial // TICKS_PER_CLK} clk): use the vector level")
 
 
 @njit(cache=True)
