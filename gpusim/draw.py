@@ -104,10 +104,13 @@ def run_draw(draw: Draw, trace: ir.Trace | None = None, programs: dict | None = 
                    a0_indices=sh.a0_indices)
 
 
+SUMMED_COUNTS = ("vectors", "quads", "issue_end_clk", "alu_idle_clk", "edram_bands")
+
+
 def sum_costs(name: str, costs: list[DrawCost], machine: Machine, level: str) -> DrawCost:
-    """Many draws of one shader as one record: busy, stall and total clocks, pixels and vectors
+    """Many draws as one record: busy, stall and total clocks, pixels and the extensive counts
     summed (the draws run one after another); the bottleneck is the one that set the most
-    clocks; the program's counts are the first draw's."""
+    clocks; a program count the draws share is kept, one they differ in becomes ``<count>_max``."""
     busy: dict[str, int] = {}
     by_bottleneck: dict[str, int] = {}
     for c in costs:
@@ -117,10 +120,15 @@ def sum_costs(name: str, costs: list[DrawCost], machine: Machine, level: str) ->
     total = sum(c.total_clk for c in costs)
     bottleneck = max(by_bottleneck, key=by_bottleneck.get) if total else "none"
     kind = costs[0].kind if costs else "shader"
-    counts = dict(costs[0].counts) if costs else {}  # per-program counts: the draws share a shader
-    for key in ("vectors", "quads"):
-        if key in counts:
-            counts[key] = sum(c.counts.get(key, 0) for c in costs)
+    counts: dict = {}
+    for key in (costs[0].counts if costs else {}):
+        vals = [c.counts.get(key) for c in costs]
+        if key in SUMMED_COUNTS:
+            counts[key] = sum(v or 0 for v in vals)
+        elif all(v == vals[0] for v in vals):
+            counts[key] = vals[0]
+        else:  # the draws' programs differ (a tile's light count): the largest, named so
+            counts[f"{key}_max"] = max(v for v in vals if v is not None)
     counts["draws"] = len(costs)
     return DrawCost(name, kind, machine.name, level, busy, sum(c.stall_clk for c in costs), total,
                     bottleneck, machine.clk_to_ms(total), sum(c.pixels for c in costs), counts)

@@ -52,15 +52,21 @@ def cost_passes(machine: Machine, evaluated, level: str) -> tuple[list[PassCost]
 def split_tiles(ep: EvaluatedPass, tile_px: int, keep: np.ndarray | None = None) -> list[EvaluatedPass]:
     """One evaluated full-screen draw as the per-tile draws a tiled renderer issues: each a
     ``tile_px`` quad over its rectangle (edge tiles smaller) with the pixels, fetch coordinates
-    and a0 indices of that rectangle. The trace and scheduled program are shared. ``keep``
-    ((tiles_y, tiles_x) bool) drops the tiles that get no draw."""
+    and a0 indices of that rectangle. The trace and scheduled program are shared, and the split
+    is kept on the parent run, so each tile's cache lines are counted once for every level.
+    ``keep`` ((tiles_y, tiles_x) bool) drops the tiles that get no draw."""
+    key = ("split_tiles", tile_px)
+    if key not in ep.run.lines:
+        ep.run.lines[key] = _split(ep, tile_px)
+    return [t for (j, i), t in ep.run.lines[key] if keep is None or keep[j, i]]
+
+
+def _split(ep: EvaluatedPass, tile_px: int) -> list[tuple[tuple[int, int], EvaluatedPass]]:
     d, run = ep.run.draw, ep.run
     W, H = d.coverage.width, d.coverage.height
     out = []
     for j in range(-(-H // tile_px)):
         for i in range(-(-W // tile_px)):
-            if keep is not None and not keep[j, i]:
-                continue
             ys, xs = slice(j * tile_px, (j + 1) * tile_px), slice(i * tile_px, (i + 1) * tile_px)
             h, w = min(tile_px, H - j * tile_px), min(tile_px, W - i * tile_px)
             mask = None if d.coverage.mask is None else d.coverage.mask[ys, xs]
@@ -69,7 +75,7 @@ def split_tiles(ep: EvaluatedPass, tile_px: int, keep: np.ndarray | None = None)
             tile_run = DrawRun(draw, run.trace, {k: v[ys, xs] for k, v in run.outputs.items()},
                                [(u[ys, xs], v[ys, xs]) for u, v in run.fetch_coords], run.programs,
                                {k: [a[ys, xs] for a in runs] for k, runs in run.a0_indices.items()})
-            out.append(replace(ep, run=tile_run))
+            out.append(((j, i), replace(ep, run=tile_run)))
     return out
 
 

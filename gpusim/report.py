@@ -394,6 +394,12 @@ def _ssao_comparisons(x360) -> list[str]:
     return md
 
 
+def _between(published: float, merged: float, serial: float) -> str:
+    if merged < published < serial:
+        return "lies between the merged draw and the cycle level's serial draws"
+    return f"lies outside them ({'below' if published <= merged else 'above'} both)"
+
+
 def _tiled_sections(out: Path) -> list[str]:
     from gpusim.params import make_params
     from gpusim.timeline_views import write_chrome_trace, write_timeline_png
@@ -430,8 +436,8 @@ def _tiled_sections(out: Path) -> list[str]:
            "next draw's start), which no public source confirms. If they do not share them, each "
            "draw also pays its fill and drain, which only the `cycle` level simulates: "
            f"{td.metric(cyc, 'lighting_ms'):.3f} ms for the point row "
-           f"({100 * (td.metric(cyc, 'lighting_ms') / p_pt - 1):+.1f}%). The published figure lies "
-           "between the merged draw and the cycle level's serial draws.", ""]
+           f"({100 * (td.metric(cyc, 'lighting_ms') / p_pt - 1):+.1f}%). The published figure "
+           f"{_between(p_pt, merged[0], td.metric(cyc, 'lighting_ms'))}.", ""]
     base = td.run(make_params(td.Params, every), x360, MAIN_LEVEL)
     md += ["| DS / C step | ms | bottleneck | busy clk |", "|---|---|---|---|"]
     for q in base.passes:

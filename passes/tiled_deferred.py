@@ -37,6 +37,7 @@ from gpusim.machines import Machine
 from gpusim.pipeline import EvaluatedPass, cost_passes, cost_tiled_pass
 from gpusim.reproduce import Row
 from gpusim.shader.formats import get_format
+from gpusim.shader.ir import TextureBinding
 from gpusim.units.coverage import Coverage
 from passes import tiled_classify, tiled_cpu, tiled_lights
 from passes import tiled_lighting_shaders as shaders
@@ -123,10 +124,26 @@ def _view(points: np.ndarray, cam) -> np.ndarray:
     return p[:, :3]
 
 
-def lights_per_draw(machine: Machine, kind: str) -> int:
-    """How many lights of ``kind`` fit in one draw's constant store (the talk: 32-64)."""
-    reserved = 8
-    return max(1, (int(machine["const_store_ps"]) - reserved) // shaders.CONSTS_PER_LIGHT[kind])
+def lights_per_draw(machine: Machine, kind: str, specular: bool = False, indexing: str = "aL") -> int:
+    """How many lights of ``kind`` fit in one draw's constant store (the talk: 32-64): the
+    pixel-shader constant registers less those the light shader itself declares."""
+    free = int(machine["const_store_ps"]) - shader_constants(kind, specular, indexing)
+    return max(1, free // shaders.CONSTS_PER_LIGHT[kind])
+
+
+@lru_cache(maxsize=16)
+def shader_constants(kind: str, specular: bool, indexing: str) -> int:
+    """Float4 constants the light shader uses besides its light array, from its trace."""
+    from gpusim.shader.lang import trace_shader
+
+    fmt = get_format("A8R8G8B8")
+    tex = {k: TextureBinding(k, get_format("D24S8") if k == "depth" else fmt, 1, 1)
+           for k in ("depth", "normal", "albedo")}
+    one = tile_lights([], kind, 1)
+    trace = trace_shader("probe", shaders.light, tex, kind=kind, specular=specular, count=1,
+                         constants=shaders.light_constants(kind, one), kz=1.0, kw=1.0,
+                         tan_half=(1.0, 1.0), indexing=indexing)
+    return sum(c.size for c in trace.consts if c.name != "lights")
 
 
 def evaluate(p: Params, per_draw: int) -> tuple[dict, tuple]:
@@ -330,7 +347,7 @@ def run(p: Params, machine: Machine, level: str) -> FrameResult:
 def _lighting_every_tile(p: Params, machine: Machine, level: str, frame: FrameResult, cls):
     """The talk's scenario: every tile has the same lights, so one full-screen evaluation gives
     every tile draw's pixels; each tile's draw is still costed on its own, as issued."""
-    images, done = evaluate(p, lights_per_draw(machine, p.light_type))
+    images, done = evaluate(p, lights_per_draw(machine, p.light_type, p.specular, p.indexing))
     frame.images.update(images)
     frame.listings.update({ep.name: program(ep.run, machine).listing() for ep in done})
     every = [cost_tiled_pass(machine, ep, TILE_PX, level) for ep in done]
@@ -346,7 +363,7 @@ def _lighting_every_tile(p: Params, machine: Machine, level: str, frame: FrameRe
 def _lighting_culled(p: Params, machine: Machine, level: str, frame: FrameResult, cls, cul,
                      lights) -> list[tuple[str, int]]:
     """The tiles' own draws; left out: dark tiles, absent light types and permutations."""
-    per_draw = tuple((k, lights_per_draw(machine, k)) for k in shaders.LIGHT_TYPES)
+    per_draw = tuple((k, lights_per_draw(machine, k, p.specular, p.indexing)) for k in shaders.LIGHT_TYPES)
     images, draws = _evaluate_culled(p, per_draw)
     frame.images.update(images)
     frame.passes += tiled_lights.cost_tiles(machine, list(draws), level, p.specular)
@@ -362,11 +379,15 @@ def _lighting_culled(p: Params, machine: Machine, level: str, frame: FrameResult
             if n:
                 per_tile.append((kind, n))
     dark = int(((cul.visible.sum(axis=1) == 0) & ~cls.sky_tiles.reshape(-1)).sum())
-    if dark and draws:
-        cheapest = min(cost_draw(machine, d.run, level).total_clk for d in draws[:64])
-        frame.left_out.append(LeftOut(f"lighting of {dark} sky-free tiles", "no light reaches them "
-                                      "(culling read-back): no draw is issued; saved at least one "
-                                      "one-light tile draw each", machine.clk_to_ms(dark * cheapest)))
+    full = [d for d in draws if d.run.draw.coverage.pixels == TILE_PX * TILE_PX]
+    if dark and full:
+        fewest = min(d.run.draw.params["count"] for d in full)
+        cheapest = min(cost_draw(machine, d.run, level).total_clk for d in full
+                       if d.run.draw.params["count"] == fewest)
+        frame.left_out.append(LeftOut(
+            f"lighting of {dark} sky-free tiles", "no light reaches them (culling read-back): no "
+            f"draw is issued; saved at least the cheapest {fewest}-light tile draw each",
+            machine.clk_to_ms(dark * cheapest)))
     for kind in shaders.LIGHT_TYPES:
         if kind not in kinds:
             frame.left_out.append(LeftOut(f"{kind} light draws", f"no {kind} light in the frame", 0.0))
@@ -387,7 +408,7 @@ def _timelines(p: Params, machine: Machine, frame: FrameResult, cls, cul,
     """The frame's CPU jobs from its counts, and its timeline with each kick."""
     sky_free = int((~cls.sky_tiles).sum())
     consts = shaders.CONSTS_PER_LIGHT
-    draws = [(n, lights_per_draw(machine, kind), consts[kind]) for kind, n in per_tile]
+    draws = [(n, lights_per_draw(machine, kind, p.specular, p.indexing), consts[kind]) for kind, n in per_tile]
     lights_consts = sum(consts[lt["kind"]] for lt in frame_lights(p))
     jobs = tiled_cpu.cpu_jobs(cls.tiles, sky_free, cls.tiles * cul.columns, draws, lights_consts,
                               p.constants)

@@ -141,6 +141,7 @@ def row_draws():
     return rows, list(seen.values())
 
 
+@pytest.mark.slow
 def test_rows_agree_with_vector(row_draws):
     """Every published row (and withheld prediction): cycle within 10% of vector, no exception."""
     vec_rows, _ = row_draws
