@@ -11,7 +11,6 @@ import pytest
 
 from gpusim.levels import MAIN_LEVEL
 from gpusim.published import Published, load_published
-from gpusim.reproduce import predict_rows
 
 TOLERANCE_PCT = 10.0
 TECHNIQUE = "ssao_blur"
@@ -23,11 +22,8 @@ WITHHELD_IDS = [rid for rid, p in _PUBLISHED.items() if rid.startswith(TECHNIQUE
 
 
 @pytest.fixture(scope="module")
-def predicted():
-    rows = predict_rows(MAIN_LEVEL)
-    by_id = {r.id: r for r in rows}
-    assert len(by_id) == len(rows), "a row id is predicted twice"
-    return by_id
+def predicted(main_rows):
+    return main_rows
 
 
 def test_there_is_something_to_check():

@@ -263,10 +263,8 @@ def test_x360_resolves_every_pass_but_the_composite():
 
 
 @pytest.fixture(scope="module")
-def rows():
-    from gpusim.reproduce import predict_rows
-
-    return {r.id: r for r in predict_rows(ids=[row.id for row in ssao.ROWS])}
+def rows(main_rows):
+    return {row.id: main_rows[row.id] for row in ssao.ROWS}
 
 
 def test_ssao_rows_are_reported(rows):

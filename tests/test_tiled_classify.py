@@ -173,11 +173,8 @@ def test_run_out_writes_timeline_trace_heatmap_and_lit_image(tmp_path, capsys):
 
 @pytest.mark.xfail(strict=True, reason="DS costs 1.01 ms against 1.35 (-25%): 5 halvings with "
                    "manual bilinear taps and 10 resolves; see issue 4's note")
-def test_classification_within_10_percent():
-    from gpusim.reproduce import predict_rows
-
-    (row,) = predict_rows(ids=["tiled_lighting.classification.x360.total_ms"])
-    assert abs(row.error_pct) <= 10
+def test_classification_within_10_percent(main_rows):
+    assert abs(main_rows["tiled_lighting.classification.x360.total_ms"].error_pct) <= 10
 
 
 @pytest.mark.slow

@@ -102,10 +102,8 @@ def test_sky_tiles_are_skipped_on_a_scene_with_sky():
 
 
 @pytest.fixture(scope="module")
-def rows():
-    from gpusim.reproduce import predict_rows
-
-    return {r.id: r for r in predict_rows(ids=[row.id for row in td.ROWS])}
+def rows(main_rows):
+    return {row.id: main_rows[row.id] for row in td.ROWS}
 
 
 def test_rows_are_reported(rows):

@@ -1,0 +1,17 @@
+"""Fixtures shared by the test files: every covered row predicted once per test session at the
+main fidelity level (the accuracy tests of each technique read from it)."""
+from __future__ import annotations
+
+import pytest
+
+
+@pytest.fixture(scope="session")
+def main_rows():
+    """Row id -> RowResult of every row the implemented techniques cover, at the main level."""
+    from gpusim.levels import MAIN_LEVEL
+    from gpusim.reproduce import predict_rows
+
+    rows = predict_rows(MAIN_LEVEL)
+    by_id = {r.id: r for r in rows}
+    assert len(by_id) == len(rows), "a row id is predicted twice"
+    return by_id
