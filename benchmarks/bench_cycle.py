@@ -11,28 +11,14 @@ from __future__ import annotations
 import argparse
 
 from timing import best_of  # benchmarks/timing.py
-from gpusim import pipeline
 from gpusim.draw import cost_draw
-from gpusim.reproduce import predict_rows
+from gpusim import reproduce
 from gpusim.units import issue
 
 
 def row_draws() -> list:
     """(machine, run) of every shaded draw the covered rows cost, deduplicated."""
-    seen = {}
-    orig = pipeline.cost_draw
-
-    def spy(m, run, level):
-        if run.draw.coverage.pixels:
-            seen.setdefault((m.name, id(run)), (m, run))
-        return orig(m, run, level)
-
-    pipeline.cost_draw = spy
-    try:
-        predict_rows("vector")
-    finally:
-        pipeline.cost_draw = orig
-    return list(seen.values())
+    return reproduce.row_draws("vector")[1]
 
 
 def kernel_call(m, run):

@@ -164,3 +164,24 @@ def timed_levels(levels: list[str]) -> dict[str, LevelRun]:
 def rows_frame(rows: list[RowResult]) -> pd.DataFrame:
     return pd.DataFrame([{**r.to_json(), "technique": r.technique, "machine": r.machine,
                           "published": r.to_json()["published"]} for r in rows])
+
+
+def row_draws(level: str = MAIN_LEVEL) -> tuple[list[RowResult], list[tuple[Machine, object]]]:
+    """The rows at ``level`` and every shaded draw (machine, ``DrawRun``) their passes cost,
+    each once: the draws a level's speed or agreement is measured on."""
+    from gpusim import pipeline
+
+    seen = {}
+    orig = pipeline.cost_draw
+
+    def spy(m, run, lv):
+        if run.draw.coverage.pixels:
+            seen.setdefault((m.name, id(run)), (m, run))
+        return orig(m, run, lv)
+
+    pipeline.cost_draw = spy
+    try:
+        rows = predict_rows(level)
+    finally:
+        pipeline.cost_draw = orig
+    return rows, list(seen.values())

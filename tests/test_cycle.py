@@ -17,11 +17,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from gpusim import pipeline
 from gpusim.cli import main
 from gpusim.draw import Draw, RenderTarget, cost_draw, cost_resolve, program, run_draw
 from gpusim.levels import LEVELS, MAIN_LEVEL
 from gpusim.machines import load_machine
+from gpusim import reproduce
 from gpusim.reproduce import parse_levels, predict_rows
 from gpusim.shader.formats import get_format
 from gpusim.shader.ir import TextureBinding
@@ -125,20 +125,7 @@ def transient_clk(m, run, vec) -> int:
 def row_draws():
     """Every shaded draw the covered published rows cost, with its machine (captured while the
     rows are predicted at the vector level)."""
-    seen = {}
-    orig = pipeline.cost_draw
-
-    def spy(m, run, level):
-        if run.draw.coverage.pixels:
-            seen.setdefault((m.name, id(run)), (m, run))
-        return orig(m, run, level)
-
-    pipeline.cost_draw = spy
-    try:
-        rows = predict_rows("vector")
-    finally:
-        pipeline.cost_draw = orig
-    return rows, list(seen.values())
+    return reproduce.row_draws("vector")
 
 
 @pytest.mark.slow
