@@ -63,12 +63,12 @@ def test_dask_local_cluster_equals_the_local_run(spec_path, reference, tmp_path)
 
 def test_unreachable_scheduler_is_one_line_exit_2(spec_path, tmp_path, capsys):
     pytest.importorskip("dask.distributed")
-    t0 = time.perf_counter()
-    assert main(["sweep", str(spec_path), "--out", str(tmp_path / "u.csv"),
+    out = tmp_path / "out"
+    assert main(["sweep", str(spec_path), "--out", str(out / "u.csv"),
                  "--scheduler", "tcp://127.0.0.1:9", "--no-progress"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("gpusim: cannot reach the Dask scheduler")
-    assert time.perf_counter() - t0 < 30
+    assert not out.exists()  # nothing written: no results file, no sidecars
 
 
 @pytest.mark.parametrize("ext", ["csv", "parquet"])

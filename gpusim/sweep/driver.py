@@ -66,12 +66,18 @@ def run_sweep(spec: str | Path | dict | SweepSpec, out: str | Path | None = None
         raise GpusimError(f"--workers must be at least 1, got {workers}")
     points = expand(spec)
     machines = _machines(spec, points)
-    store = FileStore(out, spec.to_toml(), sweep_meta(spec)) if out else MemoryStore()
+    client = backends.connect(scheduler, connect_timeout_s) if scheduler else None  # before any file
+    try:
+        store = FileStore(out, spec.to_toml(), sweep_meta(spec)) if out else MemoryStore()
+    except BaseException:
+        if client is not None:
+            client.close()
+        raise
     keys = {p.key for p in points}
     todo = [p for p in points if p.key not in store.done]
     tasks = ((p, machines[(p.machine, p.machine_set)]) for p in todo)
-    if scheduler:
-        rows = backends.run_dask(tasks, backends.connect(scheduler, connect_timeout_s))
+    if client is not None:
+        rows = backends.run_dask(tasks, client)
     else:
         n = min(workers or backends.default_workers(), max(1, len(todo)))
         rows = backends.run_serial(tasks) if n == 1 else backends.run_pool(tasks, n)
