@@ -25,7 +25,6 @@ Rows: ``tiled_lighting.<type>[_spec].x360.total_ms`` (Light), ``tiled_lighting.c
 from __future__ import annotations
 
 import itertools
-import math
 from dataclasses import asdict, dataclass, field
 from functools import lru_cache
 

@@ -68,9 +68,8 @@ def test_file_resume_skips_finished_points(tmp_path, ext):
     assert out.exists() and (tmp_path / "r.spec.toml").exists()
     meta = json.loads((tmp_path / "r.meta.json").read_text())
     assert set(meta["machines"]) == {"x360", "ps3"} and "gpr_ps" in meta["machines"]["x360"]["constants"]
-    t0 = time.perf_counter()
     again = run_sweep(SMALL, out, workers=1)
-    assert time.perf_counter() - t0 < 2.0
+    assert again.attrs["run_now"] == 0 and again.attrs["already_done"] == 24
     pd.testing.assert_frame_equal(numbers(first), numbers(again), check_dtype=False)
     assert list(again["sim_s"]) == list(first.sort_values("point")["sim_s"])  # read back, not rerun
     assert len(load_results(out)) == 24

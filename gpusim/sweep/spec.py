@@ -213,7 +213,7 @@ def _axis_values(name: str, raw, where: str) -> tuple:
 
 
 def parse_spec(doc: dict, where: str, default_name: str = "sweep") -> SweepSpec:
-    from gpusim.levels import LEVELS, MAIN_LEVEL, check_level
+    from gpusim.levels import MAIN_LEVEL, check_level
     from gpusim.machines import load_machine
     from gpusim.params import make_params
     from passes import get_technique
