@@ -15,29 +15,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import random
 import time
 
 from timing import best_of  # benchmarks/timing.py
-from gpusim.timeline import XENON_THREADS, Timeline, tiled_deferred_demo, xbox360_timeline
+from gpusim.timeline import XENON_THREADS, Timeline, random_timeline, tiled_deferred_demo, xbox360_timeline
 from gpusim.timeline_views import chrome_trace
-
-
-def mixed(n: int, seed: int = 1) -> Timeline:
-    rng = random.Random(seed)
-    tl = xbox360_timeline()
-    for k in range(n):
-        deps = [f"t{rng.randrange(k)}" for _ in range(rng.randint(0, 2))] if k else []
-        r = rng.random()
-        if r < 0.3:
-            t = tl.task(f"t{k}", "gpu", rng.randint(0, 500), after=deps)
-            if rng.random() < 0.2:
-                tl.memexport_token(t, t.duration_tick // 64)
-        elif r < 0.4:
-            tl.readback(f"t{k}", rng.randint(0, 100_000), after=deps)
-        else:
-            tl.task(f"t{k}", XENON_THREADS, rng.randint(0, 3000), after=deps)
-    return tl
 
 
 def chain(n: int) -> Timeline:
@@ -61,7 +43,7 @@ def main() -> None:
     args = ap.parse_args()
     n = args.tasks
     t0 = time.perf_counter()
-    graph = mixed(n)
+    graph = random_timeline(n)
     print(f"declare {n} mixed tasks: {time.perf_counter() - t0:.2f} s")
     for name, tl in (("mixed", graph), ("chain", chain(n)), ("wide", wide(n))):
         sched = tl.run()

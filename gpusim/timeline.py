@@ -687,6 +687,28 @@ def ps3_timeline(clocks: MachineClocks = PS3_CLOCKS) -> Timeline:
     return tl
 
 
+def random_timeline(n: int, seed: int = 1) -> Timeline:
+    """A seeded random Xbox 360 frame of ``n`` tasks, for stress tests and benchmarks: each
+    waits on up to two earlier ones; 30% are GPU tasks (a fifth of them write a MEMEXPORT
+    token), 10% read-backs, the rest CPU jobs on any Xenon thread."""
+    import random
+
+    rng = random.Random(seed)
+    tl = xbox360_timeline()
+    for k in range(n):
+        deps = [f"t{rng.randrange(k)}" for _ in range(rng.randint(0, 2))] if k else []
+        r = rng.random()
+        if r < 0.3:
+            t = tl.task(f"t{k}", "gpu", rng.randint(0, 500), after=deps)
+            if rng.random() < 0.2:
+                tl.memexport_token(t, t.duration_tick // 64)
+        elif r < 0.4:
+            tl.readback(f"t{k}", rng.randint(0, 100_000), after=deps)
+        else:
+            tl.task(f"t{k}", XENON_THREADS, rng.randint(0, 3000), after=deps)
+    return tl
+
+
 KICKS = ("memexport", "callback")
 
 

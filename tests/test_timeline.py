@@ -5,7 +5,6 @@ cycle."""
 from __future__ import annotations
 
 import json
-import random
 
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -16,7 +15,7 @@ from gpusim.machines import load_machine
 from gpusim.timeline import (CALLBACK_LATENCY_NS, MEMEXPORT_TOKEN_LATENCY_NS, PS3_CLOCKS, SPES,
                              XBOX360_CLOCKS, XENON_THREADS, CriticalStep, DemoParams, EventQueue,
                              MachineClocks, Signal, Timeline, compare_kicks, ps3_timeline,
-                             tiled_deferred_demo, xbox360_timeline)
+                             random_timeline, tiled_deferred_demo, xbox360_timeline)
 from gpusim.timeline_views import chrome_trace, main, write_chrome_trace, write_timeline_png
 
 GRAPHS = settings(max_examples=150, deadline=None, database=None,
@@ -381,7 +380,7 @@ def test_same_input_same_output():
     b = tiled_deferred_demo("callback").run()
     assert a == b
     assert json.dumps(chrome_trace(a)) == json.dumps(chrome_trace(b))
-    built = [random_big_timeline(500, random.Random(7)).run() for _ in range(2)]
+    built = [random_timeline(500, 7).run() for _ in range(2)]
     assert built[0] == built[1]
 
 
@@ -476,24 +475,8 @@ def test_zero_duration_tasks():
     check_schedule(tl, s)
 
 
-def random_big_timeline(n: int, rng: random.Random) -> Timeline:
-    tl = xbox360_timeline()
-    for k in range(n):
-        deps = [f"t{rng.randrange(k)}" for _ in range(rng.randint(0, 2))] if k else []
-        r = rng.random()
-        if r < 0.3:
-            t = tl.task(f"t{k}", "gpu", rng.randint(0, 500), after=deps)
-            if rng.random() < 0.2:
-                tl.memexport_token(t, t.duration_tick // 64)
-        elif r < 0.4:
-            tl.readback(f"t{k}", rng.randint(0, 100_000), after=deps)
-        else:
-            tl.task(f"t{k}", XENON_THREADS, rng.randint(0, 3000), after=deps)
-    return tl
-
-
 def test_ten_thousand_tasks():
-    tl = random_big_timeline(10_000, random.Random(1))
+    tl = random_timeline(10_000, 1)
     s = tl.run()
     assert len(s.tasks) == 10_000 and s.events >= 20_000
     lanes: dict[str, int] = {}
