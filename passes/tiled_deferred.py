@@ -158,9 +158,7 @@ def view_lights(scene_name: str, kind: str, count: int, width: int, height: int)
     cam = gbuffer(scene_name, width, height).camera
     out = []
     for lt in tile_lights(load_scene(scene_name).lights, kind, count):
-        vp = _view(np.array([lt["position"], lt["end"]]), cam)
-        vd = np.asarray(cam.view_matrix, float)[:3, :3] @ np.asarray(lt["direction"], float)
-        out.append({**lt, "position": vp[0], "end": vp[1], "direction": vd})
+        out.append({**lt, **_to_view(lt, cam)})
     return tuple(out)
 
 
@@ -190,10 +188,8 @@ def scene_lights(scene_name: str, width: int, height: int, extra: int, extra_kin
     from gpusim.scene.format import load_scene
 
     cam = gbuffer(scene_name, width, height).camera
-    out = []
-    for lt in load_scene(scene_name).lights:
-        out += [dict(d, kind=lt.kind) for d in tile_lights([lt], lt.kind, 1)]
-    own = [dict(d, **_to_view(d, cam)) for d in out]
+    own = [{**d, **_to_view(d, cam)} for lt in load_scene(scene_name).lights
+           for d in tile_lights([lt], lt.kind, 1)]
     rng = np.random.default_rng(seed)
     far = min(cam.far, 40.0)
     for _ in range(extra):
@@ -258,9 +254,7 @@ def _evaluate(p: Params, per_draw: int):
     done = []
     for k in range(0, len(view), per_draw):
         chunk = list(view[k:k + per_draw])
-        sp = {"kind": p.light_type, "specular": p.specular, "count": len(chunk),
-              "constants": shaders.light_constants(p.light_type, chunk), "kz": inp.kz, "kw": inp.kw,
-              "tan_half": inp.tan_half, "indexing": p.indexing}
+        sp = tiled_lights.light_params(inp, p.light_type, p.specular, chunk, p.indexing)
         name = f"light_{p.light_type}{'_spec' if p.specular else ''}_{k // per_draw}"
         draw = Draw(name, shaders.light, sp, inp.textures, inp.texels,
                     [RenderTarget("hdr", get_format(tiled_lights.HDR_FORMAT), inp.width, inp.height)],
@@ -411,25 +405,24 @@ def _timelines(p: Params, machine: Machine, frame: FrameResult, cls, cul,
     lights_consts = sum(consts[lt["kind"]] for lt in frame_lights(p))
     jobs = tiled_cpu.cpu_jobs(cls.tiles, sky_free, cls.tiles * cul.columns, draws, lights_consts,
                               p.constants)
-    clk = {stage: sum(q.total_clk for q in frame.passes if q.name.startswith(prefix))
-           for stage, prefix in STAGES.items()}
     frame.timelines.update(tiled_cpu.frame_timelines(
-        clk["classification_ms"], clk["cull_ms"], clk["lighting_ms"], cls.readback_bytes,
-        cul.readback_bytes, jobs))
+        stage_clk(frame, "classification_ms"), stage_clk(frame, "cull_ms"),
+        stage_clk(frame, "lighting_ms"), cls.readback_bytes, cul.readback_bytes, jobs))
     frame.notes["cpu_jobs"] = asdict(jobs)
 
 
 def metric(frame: FrameResult, name: str) -> float:
     if name == "total_ms":
         return frame.total_ms
-    return metric_ms(frame, STAGES[name])
+    return frame.machine.clk_to_ms(stage_clk(frame, name))
 
 
-def metric_ms(frame: FrameResult, prefix: str) -> float:
-    return frame.machine.clk_to_ms(sum(q.total_clk for q in frame.passes if q.name.startswith(prefix)))
+def stage_clk(frame: FrameResult, name: str) -> int:
+    """GPU clocks of the passes a stage metric (``STAGES``) sums."""
+    return sum(s.total_clk for s in metric_steps(frame, name))
 
 
 def metric_steps(frame: FrameResult, name: str):
-    """The steps a metric sums (for the row's bottleneck)."""
+    """The steps a metric sums (for the row's bottleneck); ``total_ms``: every step."""
     prefix = STAGES.get(name, "")
     return [s for q in frame.passes if q.name.startswith(prefix) for s in q.steps]

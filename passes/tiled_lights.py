@@ -60,6 +60,13 @@ def gbuffer_inputs(gb) -> Inputs:
     return Inputs(tex, texels, W, H, cam.kZ, cam.kW, (tan_y * cam.aspect, tan_y))
 
 
+def light_params(inputs: Inputs, kind: str, specular: bool, lights: list[dict], indexing: str) -> dict:
+    """The light shader's parameters for one draw of ``lights`` (one constant-store load)."""
+    return {"kind": kind, "specular": specular, "count": len(lights),
+            "constants": shaders.light_constants(kind, lights), "kz": inputs.kz, "kw": inputs.kw,
+            "tan_half": inputs.tan_half, "indexing": indexing}
+
+
 def evaluate_tiles(inputs: Inputs, lights: list[dict], visible: np.ndarray, tiles_x: int, tile_px: int,
                    per_draw: dict[str, int], specular: bool, indexing: str
                    ) -> tuple[np.ndarray, list[TileDraw]]:
@@ -80,9 +87,7 @@ def evaluate_tiles(inputs: Inputs, lights: list[dict], visible: np.ndarray, tile
             ids = [k for k in np.flatnonzero(visible[t]) if kinds[k] == kind]
             for c in range(0, len(ids), per_draw[kind]):
                 chunk = [lights[k] for k in ids[c:c + per_draw[kind]]]
-                sp = {"kind": kind, "specular": specular, "count": len(chunk),
-                      "constants": shaders.light_constants(kind, chunk), "kz": inputs.kz,
-                      "kw": inputs.kw, "tan_half": inputs.tan_half, "indexing": indexing}
+                sp = light_params(inputs, kind, specular, chunk, indexing)
                 key = (kind, len(chunk))
                 name = f"light_{kind}{'_spec' if specular else ''}"
                 if key not in cache:
