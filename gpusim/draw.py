@@ -335,9 +335,7 @@ def _cost_xenos(m: Machine, run: DrawRun, level: str) -> DrawCost:
     lat = occupancy.latency_bound_clk(vectors, int(m["simd_count"]), resident, prog.fetch_rounds,
                                       m["tex_latency_clk"])
     busy = {"alu": alu_clk, "texture": tex_clk, "rop": fill, "memory": mem}
-    counts = {"alu_instructions": prog.alu_instructions, "fetch_instructions": prog.fetch_instructions,
-              "coissued": prog.coissued, "clauses": prog.clause_count, "gprs": prog.gprs,
-              "resident_vectors": resident, "vectors": vectors, "edram_bands": bands}
+    counts = _xenos_counts(prog, resident, vectors, bands)
     return finish(d.name, "shader", m, level, busy, lat, pixels, counts)
 
 
@@ -374,10 +372,21 @@ def _cost_rsx(m: Machine, run: DrawRun, level: str) -> DrawCost:
     busy = {"shader_units": shader_clk,
             "texture": max(tex_slot_clk, line_clk if level in REAL_LINE_LEVELS else 0),
             "rop": fill, "memory": mem}
-    counts = {"passes": prog.cycles, "tex_instructions": prog.tex_instructions,
-              "alu_ops": prog.alu_ops, "coissued": prog.coissued, "registers": prog.registers,
-              "occupancy": occ, "quads": quads}
+    counts = _rsx_counts(prog, occ, quads)
     return finish(d.name, "shader", m, level, busy, 0, pixels, counts)
+
+
+def _xenos_counts(prog, resident: int, vectors: int, bands: int) -> dict:
+    """The scheduled Xenos program's counts a draw record carries, at every level but roofline."""
+    return {"alu_instructions": prog.alu_instructions, "fetch_instructions": prog.fetch_instructions,
+            "coissued": prog.coissued, "clauses": prog.clause_count, "gprs": prog.gprs,
+            "resident_vectors": resident, "vectors": vectors, "edram_bands": bands}
+
+
+def _rsx_counts(prog, occ: float, quads: int) -> dict:
+    """The scheduled RSX program's counts a draw record carries, at every level but roofline."""
+    return {"passes": prog.cycles, "tex_instructions": prog.tex_instructions, "alu_ops": prog.alu_ops,
+            "coissued": prog.coissued, "registers": prog.registers, "occupancy": occ, "quads": quads}
 
 
 def finish_issue(name: str, machine: Machine, busy: dict[str, int], issue_end_clk: int,
@@ -437,9 +446,7 @@ def _cycle_xenos(m: Machine, run: DrawRun, prog, floors: dict[str, int], caps: d
     tex_bytes = fetch_memory_bytes(m, run, costs)
     mem = memory.memory_clk({"texture": tex_bytes}, m.bytes_per_clk("mem_gbps"), caps)
     busy = {"alu": issue.to_clk(alu_busy.max()), "texture": issue.to_clk(tex_busy), **floors, "memory": mem}
-    counts = {"alu_instructions": prog.alu_instructions, "fetch_instructions": prog.fetch_instructions,
-              "coissued": prog.coissued, "clauses": prog.clause_count, "gprs": prog.gprs,
-              "resident_vectors": resident, "vectors": vectors, "edram_bands": bands,
+    counts = {**_xenos_counts(prog, resident, vectors, bands),
               "issue_end_clk": issue.to_clk(end), "alu_idle_clk": issue.to_clk(waits)}
     return finish_issue(run.draw.name, m, busy, issue.to_clk(end), cov.pixels, counts)
 
@@ -490,9 +497,7 @@ def _cycle_rsx(m: Machine, run: DrawRun, prog, occ: float, floors: dict[str, int
     mem = memory.memory_clk({"texture": tex_bytes, "colour": rt_bytes}, m.bytes_per_clk("mem_gbps"), {})
     busy = {"shader_units": issue.to_clk(slot), "texture": issue.to_clk(max(tex_slot, tex)),
             **floors, "memory": mem}
-    counts = {"passes": prog.cycles, "tex_instructions": prog.tex_instructions,
-              "alu_ops": prog.alu_ops, "coissued": prog.coissued, "registers": prog.registers,
-              "occupancy": occ, "quads": cov.quads, "quads_in_flight": inflight,
+    counts = {**_rsx_counts(prog, occ, cov.quads), "quads_in_flight": inflight,
               "issue_end_clk": issue.to_clk(end)}
     return finish_issue(run.draw.name, m, busy, issue.to_clk(end), cov.pixels, counts)
 
