@@ -48,14 +48,15 @@ def _split_sets(pairs: list[str]) -> tuple[dict, dict]:
 
 def _cmd_reproduce(args) -> int:
     from gpusim.report import write_report
-    from gpusim.reproduce import predict_rows
+    from gpusim.reproduce import not_set_up_rows, predict_rows
 
     if args.levels is not None:
         return _reproduce_levels(args)
     out_dir = _prepare_out(args.out) if args.out else None
     if out_dir is not None:
         write_report(out_dir, progress=not args.json)
-    rows = predict_rows(args.level or MAIN_LEVEL)
+    level = args.level or MAIN_LEVEL
+    rows = predict_rows(level) + not_set_up_rows(level)
     if args.json:
         print(json.dumps([r.to_json() for r in rows], indent=1))
         return 0

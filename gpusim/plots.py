@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 
 from gpusim.atomic import save_figure
-from gpusim.reproduce import RowResult
+from gpusim.rows import RowResult
 
 
 def _pyplot():

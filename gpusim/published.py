@@ -24,6 +24,17 @@ class Published:
     unit: str
     slide: str
     setup: str = ""
+    blind_prediction: float | None = None
+
+    @property
+    def released(self) -> bool:
+        """Withheld once, predicted blind, now published: its blind error stays on record."""
+        return self.blind_prediction is not None and self.value is not None
+
+    @property
+    def blind_error_pct(self) -> float | None:
+        """The out-of-sample error of the prediction made before release (never overwritten)."""
+        return None if not self.released else self.error_pct(self.blind_prediction)
 
     def error_pct(self, predicted: float) -> float | None:
         """Relative error in %: None when withheld; 0 inside a published range, else against
@@ -38,6 +49,14 @@ class Published:
         else:
             ref = self.value
         return (predicted - ref) / ref * 100.0
+
+
+UNITS = {"ms": "ms", "mb": "MB", "ratio": "ratio", "perf": "ratio"}
+
+
+def unit_of(row_id: str) -> str:
+    """A row's unit from its metric's suffix (``total_ms`` -> ms, ``bandwidth_ratio`` -> ratio)."""
+    return UNITS.get(row_id.rsplit(".", 1)[-1].rsplit("_", 1)[-1], "")
 
 
 @lru_cache(maxsize=4)
@@ -55,6 +74,8 @@ def load_published(path: str | None = None) -> dict[str, Published]:
     for r in doc.get("row", []):
         v = r.get("value")
         value = tuple(float(x) for x in v) if isinstance(v, list) else (None if v is None else float(v))
-        rows[r["id"]] = Published(r["id"], value, bool(r.get("withheld", False)), r.get("unit", ""),
-                                  r.get("slide", ""), r.get("setup", ""))
+        blind = r.get("blind_prediction")
+        rows[r["id"]] = Published(r["id"], value, bool(r.get("withheld", False)),
+                                  r.get("unit", unit_of(r["id"])), r.get("slide", ""),
+                                  r.get("setup", ""), None if blind is None else float(blind))
     return rows

@@ -18,39 +18,7 @@ from gpusim.levels import LEVELS, MAIN_LEVEL, check_level
 from gpusim.machines import Machine, load_machine
 from gpusim.params import make_params
 from gpusim.published import Published, load_published
-
-
-@dataclass(frozen=True)
-class Row:
-    """A published row a technique covers: its id, the parameters and machine that reproduce it,
-    and the metric of the result that is compared (the technique's ``metric`` names). With
-    ``against``, the row is a ratio: the metric of this run over the metric of the run with
-    those parameters changed (a time ratio such as SSAO against HBAO)."""
-
-    id: str
-    params: dict
-    machine: str
-    metric: str
-    against: dict | None = None
-
-
-@dataclass(frozen=True)
-class RowResult:
-    id: str
-    technique: str
-    machine: str
-    level: str
-    predicted: float
-    published: float | tuple[float, float] | None
-    withheld: bool
-    error_pct: float | None
-    bottleneck: str
-
-    def to_json(self) -> dict:
-        pub = list(self.published) if isinstance(self.published, tuple) else self.published
-        return {"id": self.id, "predicted": self.predicted, "published": pub,
-                "withheld": self.withheld, "error_pct": self.error_pct,
-                "bottleneck": self.bottleneck, "level": self.level}
+from gpusim.rows import NOT_SET_UP, Row, RowResult  # noqa: F401  (Row: re-exported)
 
 
 def all_rows() -> dict:
@@ -101,8 +69,19 @@ def predict_rows(level: str = MAIN_LEVEL, machines: dict[str, Machine] | None = 
             None if pub is None else pub.value,
             bool(pub and pub.withheld),
             None if pub is None else pub.error_pct(pred),
-            row_bottleneck(frame, row.metric, tech)))
+            row_bottleneck(frame, row.metric, tech),
+            None if pub is None else pub.blind_prediction,
+            None if pub is None else pub.blind_error_pct))
     return out
+
+
+def not_set_up_rows(level: str = MAIN_LEVEL) -> list[RowResult]:
+    """The published rows no implemented technique sets up yet (reported as such, not as errors):
+    together with ``predict_rows`` they cover exactly the contract's ids."""
+    covered = all_rows()
+    return [RowResult(rid, "", rid.split(".")[2], level, None, pub.value, pub.withheld, None, "none",
+                      pub.blind_prediction, pub.blind_error_pct, NOT_SET_UP)
+            for rid, pub in load_published().items() if rid not in covered]
 
 
 @dataclass(frozen=True)

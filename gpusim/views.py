@@ -13,7 +13,7 @@ import numpy as np
 from gpusim.atomic import replace_into, write_text
 from gpusim.frame import FrameResult
 from gpusim.frame_trace import write_frame_trace
-from gpusim.reproduce import RowResult
+from gpusim.rows import NOT_SET_UP, RowResult
 
 
 def _fmt_pub(v) -> str:
@@ -25,16 +25,31 @@ def _fmt_pub(v) -> str:
 
 
 def rows_table(rows: list[RowResult]) -> str:
-    head = f"{'row id':48s} {'published':>10s} {'predicted':>10s} {'error %':>8s}  bottleneck"
+    """One line per row; a released row also gives its blind prediction and blind error, a row
+    no technique sets up yet says so."""
+    head = (f"{'row id':48s} {'published':>10s} {'predicted':>10s} {'error %':>8s}  "
+            f"{'bottleneck':12s} {'blind':>8s} {'blind %':>8s}")
     lines = [head, "-" * len(head)]
     for r in rows:
+        if r.status == NOT_SET_UP:
+            lines.append(f"{r.id:48s} {_fmt_pub(r.published):>10s} {'not set up':>10s}")
+            continue
         err = "-" if r.error_pct is None else f"{r.error_pct:+.1f}"
-        lines.append(f"{r.id:48s} {_fmt_pub(r.published):>10s} {r.predicted:10.4f} {err:>8s}  {r.bottleneck}")
-    errs = [abs(r.error_pct) for r in rows if r.error_pct is not None]
+        blind = "" if r.blind_prediction is None else f"{r.blind_prediction:8.4g} {r.blind_error_pct:+8.1f}"
+        lines.append(f"{r.id:48s} {_fmt_pub(r.published):>10s} {r.predicted:10.4f} {err:>8s}  "
+                     f"{r.bottleneck:12s} {blind}".rstrip())
+    done = [r for r in rows if r.status != NOT_SET_UP]
+    errs = [abs(r.error_pct) for r in done if r.error_pct is not None]
     if errs:
-        lines.append(f"level {rows[0].level}: {len(errs)} published rows, median |error| "
+        blind = [abs(r.blind_error_pct) for r in done if r.blind_error_pct is not None]
+        lines.append(f"level {done[0].level}: {len(errs)} published rows, median |error| "
                      f"{np.median(errs):.1f}%, max {max(errs):.1f}%; "
-                     f"{sum(r.withheld for r in rows)} withheld rows predicted")
+                     f"{sum(r.withheld for r in done)} withheld rows predicted"
+                     + (f"; {len(blind)} released rows, median |blind error| {np.median(blind):.1f}%"
+                        if blind else ""))
+    missing = len(rows) - len(done)
+    if missing:
+        lines.append(f"{missing} published rows not set up yet (no technique covers them)")
     return "\n".join(lines)
 
 

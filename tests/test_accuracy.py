@@ -1,5 +1,6 @@
-"""Accuracy is a test: at the main fidelity level every published ``ssao_blur`` row is predicted
-within 10% (issue 2's tolerance), every withheld row gets a finite positive prediction, and the
+"""Accuracy is a test: at the main fidelity level every never-withheld ``ssao_blur`` row is
+predicted within 10% (issue 2's tolerance; the released ones are held in ``test_released_rows``),
+every withheld row gets a finite positive prediction or is reported as not set up, and the
 published figures gpusim reads are the contract file's (``shared/published/rows.toml``)."""
 from __future__ import annotations
 
@@ -17,8 +18,10 @@ TECHNIQUE = "ssao_blur"
 SHARED_ROWS = Path(__file__).resolve().parents[2] / "shared" / "published" / "rows.toml"
 
 _PUBLISHED = load_published()
-PUBLISHED_IDS = [rid for rid, p in _PUBLISHED.items() if rid.startswith(TECHNIQUE + ".") and not p.withheld]
-WITHHELD_IDS = [rid for rid, p in _PUBLISHED.items() if rid.startswith(TECHNIQUE + ".") and p.withheld]
+PUBLISHED_IDS = [rid for rid, p in _PUBLISHED.items()
+                 if rid.startswith(TECHNIQUE + ".") and not p.withheld and not p.released]
+RELEASED_IDS = [rid for rid, p in _PUBLISHED.items() if rid.startswith(TECHNIQUE + ".") and p.released]
+WITHHELD_IDS = [rid for rid, p in _PUBLISHED.items() if p.withheld]
 
 
 @pytest.fixture(scope="module")
@@ -27,11 +30,11 @@ def predicted(main_rows):
 
 
 def test_there_is_something_to_check():
-    assert len(PUBLISHED_IDS) >= 7 and len(WITHHELD_IDS) >= 1
+    assert len(PUBLISHED_IDS) >= 7 and len(RELEASED_IDS) >= 1 and len(WITHHELD_IDS) >= 1
 
 
 def test_every_ssao_blur_row_is_predicted(predicted):
-    assert set(PUBLISHED_IDS) | set(WITHHELD_IDS) <= set(predicted)
+    assert set(PUBLISHED_IDS) | set(RELEASED_IDS) <= set(predicted)
     for r in predicted.values():
         assert r.level == MAIN_LEVEL
         assert r.id in _PUBLISHED, f"{r.id} is predicted but not in reports/published.toml"
@@ -55,7 +58,15 @@ def test_published_row_within_tolerance(rid, predicted):
 
 
 @pytest.mark.parametrize("rid", WITHHELD_IDS)
-def test_withheld_row_has_a_prediction(rid, predicted):
+def test_withheld_row_has_a_prediction_or_is_not_set_up(rid, predicted):
+    from gpusim.reproduce import not_set_up_rows
+    from gpusim.rows import NOT_SET_UP
+
+    if rid not in predicted:
+        missing = {r.id: r for r in not_set_up_rows()}
+        assert missing[rid].status == NOT_SET_UP and missing[rid].predicted is None
+        assert missing[rid].withheld and missing[rid].error_pct is None
+        return
     r = predicted[rid]
     assert r.withheld and r.published is None and r.error_pct is None
     assert isinstance(r.predicted, float) and math.isfinite(r.predicted) and r.predicted > 0, r.predicted
@@ -88,6 +99,7 @@ def test_load_published_matches_shared_rows(shared_rows):
     for p, r in zip(mine, shared_rows):
         withheld = bool(r.get("withheld", False))
         assert p.withheld == withheld, p.id
+        assert p.blind_prediction == r.get("blind_prediction"), p.id
         v = r.get("value")
         if withheld:
             assert v is None and p.value is None, p.id

@@ -31,7 +31,8 @@ CLI = [sys.executable, "-m", "gpusim.cli"]
 SCRIPT = Path(sys.executable).parent / "gpusim"
 SHARED_ROWS = Path(__file__).resolve().parents[2] / "shared" / "published" / "rows.toml"
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
-ROW_KEYS = {"id", "predicted", "published", "withheld", "error_pct", "bottleneck", "level"}
+ROW_KEYS = {"id", "predicted", "published", "withheld", "error_pct", "bottleneck", "level",
+            "blind_prediction", "blind_error_pct", "status"}
 ENV = {**os.environ, "MPLBACKEND": "Agg"}
 
 OVERLAY = ('base = "x360"\nname = "x360_gpr8"\ndescription = "x360 with a tiny PS register pool"\n\n'
@@ -276,6 +277,11 @@ def test_reproduce_json(runs):
         assert set(r) == ROW_KEYS, r
         assert r["id"] in published, r["id"]
         assert r["level"] == MAIN_LEVEL
+        assert r["blind_prediction"] == published[r["id"]].blind_prediction
+        if r["status"] == "not set up":
+            assert r["predicted"] is None and r["error_pct"] is None
+            continue
+        assert r["status"] == "predicted"
         assert isinstance(r["predicted"], float) and math.isfinite(r["predicted"]) and r["predicted"] > 0
         assert isinstance(r["withheld"], bool) and r["withheld"] == published[r["id"]].withheld
         assert (r["error_pct"] is None) == r["withheld"], r
@@ -295,9 +301,11 @@ def test_reproduce_json_ids_are_the_contract(runs):
                    "tiled_lighting.", "waterfall.")
     with open(SHARED_ROWS, "rb") as fh:
         contract = [r["id"] for r in tomllib.load(fh)["row"]]
-    ids = [r["id"] for r in json.loads(ok(runs["reproduce"]).stdout)]
-    assert len(ids) == len(set(ids)) and set(ids) <= set(contract)
-    assert set(ids) == {i for i in contract if i.startswith(implemented)}
+    rows = json.loads(ok(runs["reproduce"]).stdout)
+    ids = [r["id"] for r in rows]
+    assert len(ids) == len(set(ids)) and set(ids) == set(contract)  # exactly the contract's ids
+    predicted = {r["id"] for r in rows if r["status"] == "predicted"}
+    assert predicted == {i for i in contract if i.startswith(implemented)}
 
 
 # --- bad input -----------------------------------------------------------------------------------

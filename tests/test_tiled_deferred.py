@@ -111,7 +111,7 @@ def test_rows_are_reported(rows):
     assert set(rows) == {r.id for r in td.ROWS} <= set(pub)
     for rid in ("tiled_lighting.cone.x360.total_ms", "tiled_lighting.cone_spec.x360.total_ms",
                 "tiled_lighting.line.x360.total_ms"):
-        assert rows[rid].withheld and rows[rid].predicted > 0
+        assert not rows[rid].withheld and rows[rid].blind_prediction > 0 and rows[rid].predicted > 0
 
 
 def test_waterfall_ratio_within_25_percent(rows):
