@@ -1,17 +1,21 @@
 """The machine loader (``gpusim/machines/__init__.py`` + ``schema.py``): the built-in machines,
-overlays, ``sets``, one-line errors naming the offending key, and the calibration contract (the
-fitted values committed in the machine files are what ``gpusim.calibrate.calibrate()`` fits)."""
+overlays (by path, and placed in the machine folder), ``sets``, capabilities and the typed views
+of the CPU, the timeline's latencies and the CPU job costs, one-line errors naming the offending
+key, and the calibration contract (the fitted values committed in the machine files are what
+``gpusim.calibrate.calibrate()`` fits)."""
 from __future__ import annotations
 
 import json
 import math
 import tomllib
+from dataclasses import fields
 
 import pytest
 
 from gpusim.errors import GpusimError
-from gpusim.machines import MACHINE_DIR, Machine, available_machines, load_machine
-from gpusim.machines.schema import SCHEMA, keys_for
+from gpusim.machines import (MACHINE_DIR, CpuCosts, CpuSpec, Machine, TimelineLatencies,
+                             available_machines, load_machine)
+from gpusim.machines.schema import CAPABILITIES, SCHEMA, capabilities_for, keys_for
 from gpusim.published import load_published
 from gpusim.reproduce import all_rows
 
@@ -29,15 +33,20 @@ def _value(v) -> str:
     raise TypeError(v)
 
 
+SECTIONS = ("constants", "capabilities")
+
+
 def dump(doc: dict) -> str:
-    """A small TOML writer for machine documents (top-level scalars, then [constants.KEY])."""
-    lines = [f"{k} = {_value(v)}" for k, v in doc.items() if k != "constants"]
-    for key, table in doc.get("constants", {}).items():
-        if isinstance(table, dict):
-            lines.append(f"\n[constants.{key}]")
-            lines += [f"{f} = {_value(v)}" for f, v in table.items()]
-        else:
-            lines.append(f"\n[constants]\n{key} = {_value(table)}")
+    """A small TOML writer for machine documents (top-level scalars, then [constants.KEY] and
+    [capabilities.KEY])."""
+    lines = [f"{k} = {_value(v)}" for k, v in doc.items() if k not in SECTIONS]
+    for section in SECTIONS:
+        for key, table in doc.get(section, {}).items():
+            if isinstance(table, dict):
+                lines.append(f"\n[{section}.{key}]")
+                lines += [f"{f} = {_value(v)}" for f, v in table.items()]
+            else:
+                lines.append(f"\n[{section}]\n{key} = {_value(table)}")
     return "\n".join(lines) + "\n"
 
 
@@ -298,7 +307,8 @@ def test_unknown_machine_name(name):
 
 WHOLE_COUNTS = [("x360", "simd_count"), ("x360", "gpr_ps"), ("x360", "vector_px"),
                 ("x360", "exec_clause_max"), ("x360", "edram_tiles"), ("x360", "resolve_rect_px"),
-                ("ps3", "quad_pipes"), ("ps3", "tex_line_bytes")]
+                ("ps3", "quad_pipes"), ("ps3", "tex_line_bytes"), ("x360", "cpu_cores"),
+                ("ps3", "cpu_spes"), ("x360", "callback_latency_ns"), ("ps3", "cpu_draw_clk")]
 
 
 @pytest.mark.parametrize("machine,key", WHOLE_COUNTS)
@@ -374,3 +384,172 @@ def test_calibration_rejects_a_fitted_on_row_that_is_not_published():
     m = load_machine("x360")
     with pytest.raises(GpusimError, match="no.such.x360.row"):
         fit_constant(m, "resolve_fixed_clk", ["no.such.x360.row"])
+
+
+# --- capabilities and the typed views of the CPU and the timeline --------------------------------
+
+def test_capabilities_are_typed_and_sourced():
+    x, p = load_machine("x360"), load_machine("ps3")
+    assert (x.has_edram, x.render_targets, x.coissue, x.has_memexport) == (True, "edram", "vec4_scalar", True)
+    assert (p.has_edram, p.render_targets, p.coissue, p.has_memexport) == (False, "memory", "dual_unit", False)
+    assert (x.cpu_kicks, p.cpu_kicks) == (("memexport", "callback"), ("callback",))
+    for m in (x, p):
+        assert set(m.capabilities) == set(capabilities_for(m.gpu))
+        for key, c in m.capabilities.items():
+            assert c.name == key and c.source.strip(), key
+            assert c.value in CAPABILITIES[key].choices[m.gpu]
+        r = m.resolved()
+        assert list(r["capabilities"]) == sorted(r["capabilities"])
+        assert all(v["source"] for v in r["capabilities"].values())
+
+
+def test_cpu_clocks_latencies_and_costs_come_from_the_files():
+    """The numbers that were module constants of the timeline and of passes/tiled_cpu.py."""
+    x, p = load_machine("x360"), load_machine("ps3")
+    assert isinstance(x.cpu, CpuSpec) and (x.cpu.kind, x.cpu.clock_hz) == ("xenon", 3_200_000_000)
+    assert x.cpu.threads == tuple(f"xenon{c}.{t}" for c in range(3) for t in range(2))
+    assert x.cpu.spes == () and x.cpu.job_threads == x.cpu.threads
+    assert (p.cpu.kind, p.cpu.clock_hz, p.cpu.hardware_threads) == ("cell", 3_200_000_000, ("ppe.0", "ppe.1"))
+    assert p.cpu.spes == tuple(f"spe{k}" for k in range(6)) and p.cpu.job_threads == p.cpu.spes
+    assert (x.clocks().gpu_hz, x.clocks().cpu_hz) == (500_000_000, 3_200_000_000)
+    assert x.timeline_latencies == TimelineLatencies(20_000, 1_000, 5_000, 1_000, 10_800_000_000)
+    assert p.timeline_latencies == TimelineLatencies(20_000, None, 5_000, 1_000, 15_000_000_000)
+    for m in (x, p):
+        assert m.cpu_costs == CpuCosts(300, 10, 40, 400, 40, 24)
+        for f in fields(CpuCosts):
+            c = m.constants[f"cpu_{f.name}"]
+            assert c.source.startswith("[D]") and c.unit.startswith("CPU clk"), f.name
+    # the PS3 readback rate has no source of its own: a model choice, with its reason
+    assert p.constants["readback_gbps"].source.startswith("[D] model choice")
+    assert "FlexIO" in p.constants["readback_gbps"].source
+
+
+def test_timeline_constants_follow_sets_and_overlays(write):
+    m = load_machine("x360", sets={"callback_latency_ns": 30_000, "cpu_cores": 2,
+                                   "cpu_draw_clk": 800, "readback_gbps": 5})
+    assert m.timeline_latencies.callback_ns == 30_000
+    assert m.timeline_latencies.readback_bytes_per_s == 5_000_000_000
+    assert len(m.cpu.threads) == 4 and m.cpu_costs.draw_clk == 800
+    one = load_machine(str(write('base = "ps3"\n[constants.cpu_spes]\nvalue = 0\n'
+                                 'source = "what-if: no SPE"\n')))
+    assert one.cpu.spes == () and one.cpu.job_threads == ("ppe.0", "ppe.1")
+
+
+BAD_CAPABILITIES = {
+    "unknown": ('[capabilities.raytracing]\nvalue = true\nsource = "s"\n', ["raytracing"]),
+    "not_implemented": ('[capabilities.render_targets]\nvalue = "memory"\nsource = "s"\n',
+                        ["render_targets", "memory", "edram"]),
+    "wrong_type": ('[capabilities.memexport]\nvalue = 1\nsource = "s"\n', ["memexport", "1"]),
+    "string_for_bool": ('[capabilities.memexport]\nvalue = "true"\nsource = "s"\n', ["memexport"]),
+    "no_source": ('[capabilities.coissue]\nvalue = "vec4_scalar"\n', ["coissue", "source"]),
+    "empty_source": ('[capabilities.coissue]\nvalue = "vec4_scalar"\nsource = " "\n', ["coissue", "source"]),
+    "no_value": ('[capabilities.coissue]\nsource = "s"\n', ["coissue", "value"]),
+    "with_unit": ('[capabilities.coissue]\nvalue = "vec4_scalar"\nunit = "x"\nsource = "s"\n',
+                  ["coissue", "unit"]),
+    "not_a_table": ('[capabilities]\ncoissue = "vec4_scalar"\n', ["coissue"]),
+    "section_not_a_table": ('capabilities = 3\n', ["capabilities"]),
+    "rsx_choice_on_xenos": ('[capabilities.cpu_kind]\nvalue = "cell"\nsource = "s"\n', ["cpu_kind", "cell"]),
+    "rsx_key_on_xenos": ('[constants.cpu_spes]\nvalue = 6\nsource = "s"\n', ["cpu_spes"]),
+    "latency_not_whole": ('[constants.callback_latency_ns]\nvalue = 1.5\nsource = "s"\n',
+                          ["callback_latency_ns"]),
+    "latency_negative": ('[constants.submit_latency_ns]\nvalue = -1\nsource = "s"\n', ["submit_latency_ns"]),
+    "cost_wrong_unit": ('[constants.cpu_draw_clk]\nvalue = 4\nunit = "clk"\nsource = "s"\n',
+                        ["cpu_draw_clk", "CPU clk/draw"]),
+    "gpu_change": ('gpu = "rsx"\n', ["gpu", "rsx", "x360"]),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_CAPABILITIES))
+def test_bad_capability_or_timeline_constant(case, write):
+    text, names = BAD_CAPABILITIES[case]
+    with pytest.raises(GpusimError) as exc:
+        load_machine(str(write('base = "x360"\n' + text)))
+    assert_one_line_error(exc, *names)
+
+
+@pytest.mark.parametrize("key", ["render_targets", "cpu_kind"])
+def test_full_file_missing_capability(key, write):
+    doc = builtin_doc("x360")
+    del doc["capabilities"][key]
+    with pytest.raises(GpusimError) as exc:
+        load_machine(str(write(doc)))
+    assert_one_line_error(exc, key)
+
+
+def test_full_copy_with_capabilities_loads_identically(write):
+    for name in BUILTIN:
+        m = load_machine(str(write(builtin_doc(name), f"{name}_copy.toml")))
+        base = load_machine(name)
+        assert m.constants == base.constants and m.capabilities == base.capabilities
+
+
+# --- an overlay placed in the machine folder ------------------------------------------------------
+
+@pytest.fixture
+def machine_dir(tmp_path, monkeypatch):
+    """A temporary copy of the package's machine folder, used by the loader instead of it."""
+    import shutil
+
+    import gpusim.machines as machines
+
+    folder = tmp_path / "machines"
+    folder.mkdir()
+    for p in MACHINE_DIR.glob("*.toml"):
+        shutil.copy(p, folder / p.name)
+    monkeypatch.setattr(machines, "MACHINE_DIR", folder)
+    return folder
+
+
+def test_an_overlay_in_the_machine_folder_loads_with_its_base(machine_dir, capsys):
+    """Was: ``gpusim list`` failed on it ('gpu must be one of ...'), as the folder's files were
+    read as complete machines."""
+    from gpusim.cli import main
+
+    (machine_dir / "x360_gpr96.toml").write_text(
+        'base = "x360"\n\n[constants.gpr_ps]\nvalue = 96\nsource = "what-if: 32/96 split"\n')
+    (machine_dir / "x360_gpr96_slow.toml").write_text(    # an overlay of an overlay
+        'base = "x360_gpr96"\ndescription = "slower callbacks"\n\n[constants.callback_latency_ns]\n'
+        'value = 40000\nsource = "what-if"\n')
+    assert available_machines() == ["ps3", "x360", "x360_gpr96", "x360_gpr96_slow"]
+    m = load_machine("x360_gpr96")
+    base = load_machine("x360")
+    assert m.name == "x360_gpr96" and m.gpu == "xenos" and m["gpr_ps"] == 96.0
+    assert m.description == base.description and m.capabilities == base.capabilities
+    assert {k: c for k, c in m.constants.items() if k != "gpr_ps"} == \
+        {k: c for k, c in base.constants.items() if k != "gpr_ps"}
+    slow = load_machine("x360_gpr96_slow")
+    assert slow.name == "x360_gpr96_slow" and slow["gpr_ps"] == 96.0
+    assert slow.timeline_latencies.callback_ns == 40_000
+    assert load_machine("x360")["gpr_ps"] == 112.0
+    assert main(["list", "--json"]) == 0
+    listed = json.loads(capsys.readouterr().out)["machines"]
+    assert listed["x360_gpr96"] == base.description and listed["x360_gpr96_slow"] == "slower callbacks"
+    assert main(["list"]) == 0
+    assert "  x360_gpr96: " in capsys.readouterr().out
+    # a path overlay may take a folder overlay as its base
+    path = machine_dir.parent / "mine.toml"
+    path.write_text('base = "x360_gpr96"\n[constants.gpr_ps]\nvalue = 64\nsource = "what-if"\n')
+    mine = load_machine(str(path))
+    assert mine.name == "x360_gpr96" and mine["gpr_ps"] == 64.0
+
+
+@pytest.mark.parametrize("files, load, names", [
+    ({"loop": 'base = "loop"\n'}, "loop", ["cycle", "loop -> loop"]),
+    ({"a": 'base = "b"\n', "b": 'base = "a"\n'}, "a", ["cycle", "a -> b -> a"]),
+    ({"orphan": 'base = "x720"\n'}, "orphan", ["x720", "orphan.toml"]),
+    ({"half": 'gpu = "xenos"\n[constants.gpr_ps]\nvalue = 96\nsource = "s"\n'}, "half",
+     ["half", "gpr_ps", "no unit"]),                     # no base: a complete file, with units
+    ({"part": 'gpu = "xenos"\n[constants.gpr_ps]\nvalue = 96\nunit = "gpr"\nsource = "s"\n'}, "part",
+     ["part", "missing constant"]),
+])
+def test_a_broken_file_in_the_machine_folder_is_one_line(machine_dir, files, load, names, capsys):
+    from gpusim.cli import main
+
+    for stem, text in files.items():
+        (machine_dir / f"{stem}.toml").write_text(text)
+    with pytest.raises(GpusimError) as exc:
+        load_machine(load)
+    assert_one_line_error(exc, *names)
+    assert main(["list"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("gpusim: ") and err.count("\n") == 1

@@ -1,7 +1,13 @@
-"""What a machine file may hold: every constant's unit, allowed range and which GPU it belongs to.
+"""What a machine file may hold: every constant's unit, allowed range and which GPU it belongs to,
+and every capability's allowed values.
 
 A machine file is checked against this on load: an unknown key, a wrong or missing unit, a value
-out of range, a constant with neither ``source`` nor ``fitted_on``: each is a one-line error.
+out of range, a constant with neither ``source`` nor ``fitted_on``, a capability value the GPU's
+cost model does not implement or without a ``source``: each is a one-line error.
+
+Constants are numbers (``SCHEMA``). Capabilities (``CAPABILITIES``) are named choices, such as
+where render targets live, so they have no unit; each lists, per GPU, the values that GPU's cost
+model implements, so a machine file can state them but not ask for one that nothing models.
 """
 from __future__ import annotations
 
@@ -61,8 +67,77 @@ SCHEMA: dict[str, Spec] = {
     # memory
     "mem_gbps": Spec("GB/s", 0.1, 1000, B, "achievable memory bandwidth for the GPU"),
     "tex_client_cap_gbps": Spec("GB/s", 0.1, 1000, X, "texture fetch client cap"),
+    # the CPU, for the frame's timeline
+    "cpu_clock_mhz": Spec("MHz", 100, 10000, B, "CPU core clock (Xenon cores; Cell PPE and SPEs)"),
+    "cpu_cores": Spec("count", 1, 16, B, "general-purpose CPU cores (Xenon cores; the Cell PPE)",
+                      integer=True),
+    "cpu_threads_per_core": Spec("threads", 1, 8, B, "hardware threads per CPU core", integer=True),
+    "cpu_spes": Spec("count", 0, 16, R, "Cell SPEs available to a game", integer=True),
+    # the timeline's latencies and the CPU-GPU copy path
+    "callback_latency_ns": Spec("ns", 0, 1e9, B, "GPU callback: interrupt to the CPU job's start",
+                                integer=True),
+    "memexport_token_latency_ns": Spec("ns", 0, 1e9, X, "a MEMEXPORT token write to its being seen "
+                                       "by a polling CPU job", integer=True),
+    "submit_latency_ns": Spec("ns", 0, 1e9, B, "a CPU job's fence to the GPU starting the draws it "
+                              "built", integer=True),
+    "readback_latency_ns": Spec("ns", 0, 1e9, B, "fixed start-up cost of one GPU-to-CPU copy",
+                                integer=True),
+    "readback_gbps": Spec("GB/s", 0.001, 1000, B, "bandwidth of a GPU-to-CPU copy"),
+    # per-item CPU costs of the tiled deferred CPU jobs (passes/tiled_cpu.py)
+    "cpu_frustum_clk_per_tile": Spec("CPU clk/tile", 0, 1e6, B, "one tile's mini-frustum (6 planes) "
+                                     "from its depth range and rectangle", integer=True),
+    "cpu_read_clk_per_texel": Spec("CPU clk/texel", 0, 1e6, B, "reading and testing one read-back "
+                                   "texel", integer=True),
+    "cpu_regroup_clk_per_light": Spec("CPU clk/light", 0, 1e6, B, "appending one visible light to "
+                                      "its tile's list", integer=True),
+    "cpu_draw_clk": Spec("CPU clk/draw", 0, 1e6, B, "emitting one lighting draw (shader, loop "
+                         "counter, draw packet)", integer=True),
+    "cpu_pointer_clk": Spec("CPU clk/draw", 0, 1e6, B, "setting one constant-buffer pointer for a "
+                            "draw", integer=True),
+    "cpu_copy_clk_per_float4": Spec("CPU clk/float4", 0, 1e6, B, "copying one float4 constant into "
+                                    "the command buffer", integer=True),
 }
 
 
 def keys_for(gpu: str) -> list[str]:
+    """The constants a machine with this GPU must state, in schema order."""
     return [k for k, s in SCHEMA.items() if gpu in s.gpus]
+
+
+@dataclass(frozen=True)
+class CapabilitySpec:
+    """A named choice of a machine: the values each GPU's cost model implements (the first is
+    what a built-in of that GPU states), and what it means."""
+
+    choices: dict[str, tuple]
+    doc: str
+
+    @property
+    def gpus(self) -> tuple[str, ...]:
+        return tuple(self.choices)
+
+
+CAPABILITIES: dict[str, CapabilitySpec] = {
+    "render_targets": CapabilitySpec(
+        {"xenos": ("edram",), "rsx": ("memory",)},
+        "where render targets live: 'edram' (rendered in EDRAM, resolved to a texture before a "
+        "later pass samples them) or 'memory' (rendered in place in memory, sampled directly)"),
+    "coissue": CapabilitySpec(
+        {"xenos": ("vec4_scalar",), "rsx": ("dual_unit",)},
+        "the shader issue model: 'vec4_scalar' (one vec4 op and one scalar op per ALU instruction, "
+        "exec clauses) or 'dual_unit' (shader units 1 and 2, each vec4 with co-issue; texture "
+        "takes unit 1's slot)"),
+    "memexport": CapabilitySpec(
+        {"xenos": (True,), "rsx": (False,)},
+        "whether a shader can write to memory mid-draw (MEMEXPORT), so a token can kick a CPU job "
+        "before the draw ends"),
+    "cpu_kind": CapabilitySpec(
+        {"xenos": ("xenon",), "rsx": ("cell",)},
+        "the CPU: 'xenon' (in-order cores of hardware threads) or 'cell' (a PPE of hardware "
+        "threads plus SPEs)"),
+}
+
+
+def capabilities_for(gpu: str) -> list[str]:
+    """The capabilities a machine with this GPU must state."""
+    return [k for k, s in CAPABILITIES.items() if gpu in s.choices]

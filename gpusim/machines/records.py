@@ -1,0 +1,80 @@
+"""Typed views of a machine's data for the parts of gpusim that are not the GPU cost model: its
+CPU, the timeline's latencies and the per-item costs of CPU jobs.
+
+Each record is built from the machine's validated constants and capabilities (every value there
+has a unit and a source), so a timeline or a CPU job reads named, whole-unit fields instead of
+module constants, and an overlay or ``--set machine.KEY=...`` reaches them like any constant.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class CpuSpec:
+    """A console's CPU as the timeline sees it: its kind (``"xenon"`` or ``"cell"``), its clock,
+    and the resources it adds to a timeline.
+
+    ``hardware_threads`` are the general-purpose cores' hardware threads (Xenon ``xenon0.0`` ..
+    ``xenon2.1``; the Cell PPE ``ppe.0``, ``ppe.1``), ``spes`` the Cell SPEs (``spe0`` ..
+    ``spe5``; none on Xenon). ``job_threads`` is where a frame's CPU jobs run: the SPEs where
+    there are any (Cell's job processors), else any hardware thread. That placement is a model
+    choice [D]: a title decides it, and no public source says what the talk's titles did."""
+
+    kind: str
+    clock_hz: int
+    cores: int
+    threads_per_core: int
+    hardware_threads: tuple[str, ...]
+    spes: tuple[str, ...]
+
+    @property
+    def threads(self) -> tuple[str, ...]:
+        """Every CPU resource of the timeline, in the order it is added: hardware threads, then
+        SPEs."""
+        return self.hardware_threads + self.spes
+
+    @property
+    def job_threads(self) -> tuple[str, ...]:
+        return self.spes or self.hardware_threads
+
+
+def cpu_thread_names(kind: str, cores: int, threads_per_core: int, spes: int) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """The timeline resource names of a CPU: ``xenon{core}.{thread}`` on Xenon; ``ppe.{thread}``
+    on a one-PPE Cell (``ppe{core}.{thread}`` if an overlay gives it more) and ``spe{k}``."""
+    if kind == "xenon":
+        hw = tuple(f"xenon{c}.{t}" for c in range(cores) for t in range(threads_per_core))
+    elif cores == 1:
+        hw = tuple(f"ppe.{t}" for t in range(threads_per_core))
+    else:
+        hw = tuple(f"ppe{c}.{t}" for c in range(cores) for t in range(threads_per_core))
+    return hw, tuple(f"spe{k}" for k in range(spes))
+
+
+@dataclass(frozen=True)
+class TimelineLatencies:
+    """The latencies and copy bandwidth a frame's timeline uses by default, in whole ns and
+    bytes per second: a callback's interrupt-to-job latency, a MEMEXPORT token's write-to-seen
+    latency (None on a GPU without MEMEXPORT), a fence's submission latency, a readback's fixed
+    cost and its bandwidth (machine constants ``callback_latency_ns``,
+    ``memexport_token_latency_ns``, ``submit_latency_ns``, ``readback_latency_ns``,
+    ``readback_gbps``)."""
+
+    callback_ns: int
+    memexport_token_ns: int | None
+    submit_ns: int
+    readback_ns: int
+    readback_bytes_per_s: int
+
+
+@dataclass(frozen=True)
+class CpuCosts:
+    """Per-item CPU clocks of the tiled deferred CPU jobs (``passes/tiled_cpu.py``): model
+    choices [D], round numbers of the right order for an in-order 3.2 GHz core."""
+
+    frustum_clk_per_tile: int
+    read_clk_per_texel: int
+    regroup_clk_per_light: int
+    draw_clk: int
+    pointer_clk: int
+    copy_clk_per_float4: int
