@@ -1,6 +1,6 @@
 """Speed of the discrete-event timeline: ``python benchmarks/bench_timeline.py`` prints the figures.
 
-For 10^5 tasks (``--tasks``) on the Xbox 360 resources, best and median of N runs of
+For 10^5 tasks (``--tasks``) on the Xbox 360 resources (``machine_timeline`` of ``x360``), best and median of N runs of
 ``Timeline.run`` and the events handled per second, for three graph shapes:
 
 - ``mixed``: 30% GPU stream tasks (a fifth of them writing a MEMEXPORT token), 10% readbacks,
@@ -18,21 +18,26 @@ import json
 import time
 
 from timing import best_of  # benchmarks/timing.py
-from gpusim.timeline import XENON_THREADS, Timeline, random_timeline, tiled_deferred_demo, xbox360_timeline
+from gpusim.machines import load_machine
+from gpusim.timeline import Timeline, machine_timeline, random_timeline
 from gpusim.timeline_views import chrome_trace
+from passes.tiled_cpu import tiled_deferred_demo
+
+X360 = load_machine("x360")
 
 
 def chain(n: int) -> Timeline:
-    tl = xbox360_timeline()
+    tl = machine_timeline(X360)
+    threads = X360.cpu.threads
     for k in range(n):
-        tl.task(f"t{k}", "gpu" if k % 2 else XENON_THREADS, 100, after=[f"t{k - 1}"] if k else [])
+        tl.task(f"t{k}", "gpu" if k % 2 else threads, 100, after=[f"t{k - 1}"] if k else [])
     return tl
 
 
 def wide(n: int) -> Timeline:
-    tl = xbox360_timeline()
+    tl = machine_timeline(X360)
     for k in range(n):
-        tl.task(f"t{k}", XENON_THREADS, 100 + k % 7)
+        tl.task(f"t{k}", X360.cpu.threads, 100 + k % 7)
     return tl
 
 
@@ -43,7 +48,7 @@ def main() -> None:
     args = ap.parse_args()
     n = args.tasks
     t0 = time.perf_counter()
-    graph = random_timeline(n)
+    graph = random_timeline(X360, n)
     print(f"declare {n} mixed tasks: {time.perf_counter() - t0:.2f} s")
     for name, tl in (("mixed", graph), ("chain", chain(n)), ("wide", wide(n))):
         sched = tl.run()
@@ -54,7 +59,7 @@ def main() -> None:
     sched = graph.run()
     lo, _ = best_of(lambda: json.dumps(chrome_trace(sched)), args.repeat)
     print(f"chrome trace of {n} mixed tasks (build + json.dumps): best {lo:.3f} s")
-    demo = tiled_deferred_demo("memexport")
+    demo = tiled_deferred_demo(X360, "memexport")
     lo, _ = best_of(demo.run, 20)
     print(f"tiled deferred demo run: best {lo * 1e6:.0f} us")
 

@@ -23,6 +23,11 @@ and is seen after a token latency; a callback fires when the command stream reac
 GPU task and runs after an interrupt-to-thread latency; a fence is set when a (CPU) task ends and
 is seen by the GPU after a command submission latency. A readback is a task on the copy path whose
 duration is a latency plus bytes over a bandwidth.
+
+The engine holds no console's figures: ``machine_timeline(machine)`` builds the empty timeline of
+a loaded machine (its GPU command stream, copy path and CPU threads, from ``machine.cpu``) with
+that machine's clocks and default latencies (``machine.timeline_latencies``, each with a unit and
+a source in the machine file). A ``Timeline`` built by hand takes its latencies as arguments.
 """
 from __future__ import annotations
 
@@ -31,31 +36,16 @@ import heapq
 import math
 import operator
 from collections import deque
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, fields
 from functools import cached_property
 from itertools import count
 from typing import Iterable, Sequence
 
 from gpusim.errors import GpusimError
+from gpusim.machines import Machine, TimelineLatencies
 
 NS_HZ = 1_000_000_000
 DOMAINS = ("gpu", "cpu")
-
-# Model choices: no public source gives these figures; vary them to see what a result rests on.
-CALLBACK_LATENCY_NS = 20_000
-"""[D] model choice: GPU interrupt, kernel ISR/DPC, the D3D callback on a CPU hardware thread and
-the wake of the job it kicks; tens of microseconds is the usual order of interrupt-to-thread
-latency, and nothing public gives the Xbox 360 figure."""
-MEMEXPORT_TOKEN_LATENCY_NS = 1_000
-"""[D] model choice: the exported token reaching memory through the memory controller, plus half
-the polling period of a job-system worker spinning on its address."""
-SUBMIT_LATENCY_NS = 5_000
-"""[D] model choice: the CPU job's fence write seen by the command processor waiting on it, and
-the command fetch of the draws the job built, before the first of them starts."""
-READBACK_LATENCY_NS = 1_000
-"""[D] model choice: the fixed start-up cost of one copy over the CPU-GPU path."""
-XENOS_XENON_BYTES_PER_S = 10_800_000_000
-"""[P] IEEE (Andrews & Baker 2006): CPU <-> GPU 10.8 GB/s each way on Xbox 360."""
 
 _FINISH, _TOKEN, _ARRIVE = 0, 1, 2  # event kinds, also their priorities at equal times
 _START, _AFTER, _STREAM, _RESOURCE, _SIGNAL = range(5)  # why a task started when it did
@@ -108,20 +98,13 @@ class MachineClocks:
         return tick / self.ticks_per_clk("gpu")
 
     @classmethod
-    def for_machine(cls, machine) -> "MachineClocks":
-        """The clocks of a loaded ``gpusim.machines.Machine``: its GPU clock, and 3.2 GHz for the
-        CPU of either console ([P] IEEE for Xenon; [S] for the Cell PPE and SPEs)."""
+    def for_machine(cls, machine: Machine) -> "MachineClocks":
+        """The clocks of a loaded ``gpusim.machines.Machine``: its GPU clock (``clock_mhz``) and
+        its CPU's (``cpu_clock_mhz``), each from the machine file with its source."""
         gpu_hz = machine.clock_hz
         if not float(gpu_hz).is_integer():
             raise GpusimError(f"machine {machine.name}: clock {gpu_hz} Hz is not a whole number")
-        return cls(int(gpu_hz), 3_200_000_000)
-
-
-XBOX360_CLOCKS = MachineClocks(gpu_hz=500_000_000, cpu_hz=3_200_000_000)
-PS3_CLOCKS = MachineClocks(gpu_hz=500_000_000, cpu_hz=3_200_000_000)
-XENON_THREADS = tuple(f"xenon{core}.{thread}" for core in range(3) for thread in range(2))
-PPE_THREADS = ("ppe.0", "ppe.1")
-SPES = tuple(f"spe{k}" for k in range(6))
+        return cls(int(gpu_hz), machine.cpu.clock_hz)
 
 
 @dataclass(frozen=True)
@@ -309,10 +292,17 @@ class Timeline:
     schedule.
     """
 
-    def __init__(self, clocks: MachineClocks) -> None:
+    def __init__(self, clocks: MachineClocks, latencies: TimelineLatencies | None = None) -> None:
+        """``latencies`` (a machine's ``timeline_latencies``) give the signals' and readbacks'
+        latencies and the readback bandwidth where a call leaves them out; without them, every
+        call must give its own."""
         if not isinstance(clocks, MachineClocks):
             raise GpusimError(f"Timeline needs MachineClocks, got {type(clocks).__name__}")
+        if latencies is not None and not isinstance(latencies, TimelineLatencies):
+            raise GpusimError(f"Timeline latencies must be TimelineLatencies, got "
+                              f"{type(latencies).__name__}")
         self.clocks = clocks
+        self.latencies = latencies
         self._resources: dict[str, Resource] = {}
         self._tasks: dict[str, Task] = {}
         self._signals: dict[str, Signal] = {}
@@ -401,12 +391,27 @@ class Timeline:
         tick = dur * self.clocks.ticks_per_clk(self._resources[eligible[0]].domain)
         return self._add(name, eligible, tick, after, kind)
 
+    def _default(self, value, field_name: str, what: str) -> int:
+        """``value``, or the timeline's latency ``field_name`` when ``value`` is None."""
+        if value is not None:
+            return value
+        if self.latencies is None:
+            raise GpusimError(f"{what}: no {field_name} given, and the timeline has no machine "
+                              f"latencies to take it from (build it with machine_timeline)")
+        got = getattr(self.latencies, field_name)
+        if got is None:
+            raise GpusimError(f"{what}: the timeline's machine has no MEMEXPORT")
+        return got
+
     def readback(self, name: str, size_bytes: int, *, after: Sequence = (),
-                 bandwidth_bytes_per_s: int = XENOS_XENON_BYTES_PER_S,
-                 latency_ns: int = READBACK_LATENCY_NS, resource: str = "copy",
-                 kind: str = "readback") -> Task:
+                 bandwidth_bytes_per_s: int | None = None, latency_ns: int | None = None,
+                 resource: str = "copy", kind: str = "readback") -> Task:
         """A copy of ``size_bytes`` over the copy path: ``latency_ns`` plus the bytes at
-        ``bandwidth_bytes_per_s``, rounded up to a whole clock of ``resource``."""
+        ``bandwidth_bytes_per_s`` (by default the timeline's ``readback_ns`` and
+        ``readback_bytes_per_s``), rounded up to a whole clock of ``resource``."""
+        what = f"readback {name!r}"
+        bandwidth_bytes_per_s = self._default(bandwidth_bytes_per_s, "readback_bytes_per_s", what)
+        latency_ns = self._default(latency_ns, "readback_ns", what)
         size = _count(size_bytes, f"readback {name!r}: size_bytes")
         bw = _count(bandwidth_bytes_per_s, f"readback {name!r}: bandwidth_bytes_per_s")
         if bw == 0:
@@ -435,11 +440,13 @@ class Timeline:
         self._signals[name] = sig
         return sig
 
-    def memexport_token(self, gpu_task, at_clk: int,
-                        latency_ns: int = MEMEXPORT_TOKEN_LATENCY_NS) -> Signal:
+    def memexport_token(self, gpu_task, at_clk: int, latency_ns: int | None = None) -> Signal:
         """A token written by ``gpu_task`` ``at_clk`` GPU clocks after it starts (when its export
-        is done, which may be before the task ends), seen ``latency_ns`` later."""
+        is done, which may be before the task ends), seen ``latency_ns`` later (by default the
+        timeline's ``memexport_token_ns``; a machine without MEMEXPORT has none)."""
         src = self._source(gpu_task, "memexport_token", gpu_only=True)
+        latency_ns = self._default(latency_ns, "memexport_token_ns",
+                                   f"memexport_token({src.name})")
         at = _count(at_clk, f"memexport_token({src.name}): at_clk")
         offset = at * self.clocks.ticks_per_clk("gpu")
         if offset > src.duration_tick:
@@ -447,16 +454,20 @@ class Timeline:
                               f"end ({src.duration_tick // self.clocks.ticks_per_clk('gpu')} clk)")
         return self._signal("memexport", src, offset, latency_ns)
 
-    def callback(self, gpu_task, latency_ns: int = CALLBACK_LATENCY_NS) -> Signal:
+    def callback(self, gpu_task, latency_ns: int | None = None) -> Signal:
         """A callback after ``gpu_task`` in the command stream: raised when the stream reaches it
-        (the task's end), run on a CPU thread ``latency_ns`` later."""
-        return self._signal("callback", self._source(gpu_task, "callback", gpu_only=True),
-                            None, latency_ns)
+        (the task's end), run on a CPU thread ``latency_ns`` later (by default the timeline's
+        ``callback_ns``)."""
+        src = self._source(gpu_task, "callback", gpu_only=True)
+        latency_ns = self._default(latency_ns, "callback_ns", f"callback({src.name})")
+        return self._signal("callback", src, None, latency_ns)
 
-    def fence(self, task, latency_ns: int = SUBMIT_LATENCY_NS) -> Signal:
+    def fence(self, task, latency_ns: int | None = None) -> Signal:
         """A fence set when ``task`` ends (a CPU job that built commands), seen by the GPU task
-        waiting on it ``latency_ns`` later."""
-        return self._signal("fence", self._source(task, "fence", gpu_only=False), None, latency_ns)
+        waiting on it ``latency_ns`` later (by default the timeline's ``submit_ns``)."""
+        src = self._source(task, "fence", gpu_only=False)
+        latency_ns = self._default(latency_ns, "submit_ns", f"fence({src.name})")
+        return self._signal("fence", src, None, latency_ns)
 
     def run(self) -> Schedule:
         """Simulate the declared tasks; a dependency cycle or an unknown name is a GpusimError.
@@ -665,154 +676,39 @@ def _check_acyclic(names: list[str], preds: list[list]) -> None:
     raise GpusimError(f"dependency cycle: {text} (each waits for the one before it)")
 
 
-def xbox360_timeline(clocks: MachineClocks = XBOX360_CLOCKS) -> Timeline:
-    """An Xbox 360 frame: the Xenos command stream ("gpu", in order), its copy path ("copy")
-    and the six Xenon hardware threads (``XENON_THREADS``, 3 cores x 2 threads)."""
-    tl = Timeline(clocks)
+def machine_timeline(machine: Machine) -> Timeline:
+    """The empty frame timeline of a loaded machine: its clocks and default latencies, the GPU
+    command stream (``"gpu"``, in order), its copy path (``"copy"``) and the CPU's threads
+    (``machine.cpu.threads``: Xenon's 3 cores x 2 threads; Cell's 2 PPE threads and 6 SPEs)."""
+    if not isinstance(machine, Machine):
+        raise GpusimError(f"machine_timeline needs a Machine, got {type(machine).__name__}")
+    tl = Timeline(machine.clocks(), machine.timeline_latencies)
     tl.add_resource("gpu", "gpu", in_order=True)
     tl.add_resource("copy", "gpu")
-    for name in XENON_THREADS:
+    for name in machine.cpu.threads:
         tl.add_resource(name, "cpu")
     return tl
 
 
-def ps3_timeline(clocks: MachineClocks = PS3_CLOCKS) -> Timeline:
-    """A PS3 frame: the RSX command stream ("gpu", in order), its copy path ("copy"), the two
-    PPE threads (``PPE_THREADS``) and the six SPEs available to games (``SPES``)."""
-    tl = Timeline(clocks)
-    tl.add_resource("gpu", "gpu", in_order=True)
-    tl.add_resource("copy", "gpu")
-    for name in PPE_THREADS + SPES:
-        tl.add_resource(name, "cpu")
-    return tl
-
-
-def random_timeline(n: int, seed: int = 1) -> Timeline:
-    """A seeded random Xbox 360 frame of ``n`` tasks, for stress tests and benchmarks: each
-    waits on up to two earlier ones; 30% are GPU tasks (a fifth of them write a MEMEXPORT
-    token), 10% read-backs, the rest CPU jobs on any Xenon thread."""
+def random_timeline(machine: Machine, n: int, seed: int = 1) -> Timeline:
+    """A seeded random frame of ``n`` tasks on ``machine_timeline(machine)``, for stress tests
+    and benchmarks: each waits on up to two earlier ones; 30% are GPU tasks (a fifth of them
+    write a MEMEXPORT token, where the machine has MEMEXPORT), 10% read-backs, the rest CPU jobs
+    on any of the CPU's job threads."""
     import random
 
     rng = random.Random(seed)
-    tl = xbox360_timeline()
+    tl = machine_timeline(machine)
+    jobs = machine.cpu.job_threads
     for k in range(n):
         deps = [f"t{rng.randrange(k)}" for _ in range(rng.randint(0, 2))] if k else []
         r = rng.random()
         if r < 0.3:
             t = tl.task(f"t{k}", "gpu", rng.randint(0, 500), after=deps)
-            if rng.random() < 0.2:
+            if rng.random() < 0.2 and machine.has_memexport:
                 tl.memexport_token(t, t.duration_tick // 64)
         elif r < 0.4:
             tl.readback(f"t{k}", rng.randint(0, 100_000), after=deps)
         else:
-            tl.task(f"t{k}", XENON_THREADS, rng.randint(0, 3000), after=deps)
+            tl.task(f"t{k}", jobs, rng.randint(0, 3000), after=deps)
     return tl
-
-
-KICKS = ("memexport", "callback")
-
-
-@dataclass(frozen=True)
-class DemoParams:
-    """The tiled deferred timeline's durations and sizes. The durations are placeholders, round
-    numbers of the right order, to be replaced by the cost model's figures for DS, C and Light
-    and by measured CPU job times; the byte counts follow the talk's layout (920 tiles of 40x23;
-    the classification as an 8888 material mask and a min/max depth pair per tile; the culling
-    texture one row per tile, one ARGB texel per 4 lights)."""
-
-    ds_clk: int = 100_000
-    ds_export_at_clk: int = 90_000
-    cull_clk: int = 75_000
-    cull_export_at_clk: int = 70_000
-    light_clk: int = 1_500_000
-    frustum_cpu_clk: int = 320_000
-    parse_cpu_clk: int = 960_000
-    other_gpu_after_ds_clk: int = 0
-    other_gpu_after_cull_clk: int = 0
-    classification_bytes: int = 920 * 8
-    culling_bytes: int = 920 * (128 // 4) * 4
-    readback_bytes_per_s: int = XENOS_XENON_BYTES_PER_S
-    readback_latency_ns: int = READBACK_LATENCY_NS
-    token_latency_ns: int = MEMEXPORT_TOKEN_LATENCY_NS
-    callback_latency_ns: int = CALLBACK_LATENCY_NS
-    submit_latency_ns: int = SUBMIT_LATENCY_NS
-
-
-def tiled_deferred_demo(kick: str = "memexport", params: DemoParams | None = None,
-                        **overrides) -> Timeline:
-    """The talk's Timeline slide on Xbox 360: GPU DS (downsample/classify), a readback of the
-    classification, the CPU mini-frustum build, GPU C (cull, waiting on the frustum job's fence),
-    a readback of the culling results, the CPU job that parses them and builds the lighting
-    draws, GPU Light (waiting on that job's fence). Each CPU path is kicked by the GPU task
-    before it, with a MEMEXPORT token (``kick="memexport"``, written ``*_export_at_clk`` into the
-    task) or a callback at its end (``kick="callback"``). ``other_gpu_*_clk`` is unrelated GPU
-    work queued after DS and after C that the CPU jobs can hide behind. Durations are
-    placeholders (see ``DemoParams``); ``overrides`` replace single fields."""
-    if kick not in KICKS:
-        raise GpusimError(f"unknown kick {kick!r} (known: {', '.join(KICKS)})")
-    p = params or DemoParams()
-    known = {f.name for f in fields(DemoParams)}
-    unknown = sorted(set(overrides) - known)
-    if unknown:
-        raise GpusimError(f"tiled_deferred_demo: unknown parameter(s) {', '.join(unknown)}")
-    p = replace(p, **overrides)
-    tl = xbox360_timeline()
-
-    def kicked(gpu_task: Task, export_at_clk: int) -> Signal:
-        if kick == "memexport":
-            return tl.memexport_token(gpu_task, export_at_clk, p.token_latency_ns)
-        return tl.callback(gpu_task, p.callback_latency_ns)
-
-    def readback(name: str, size: int, after: Signal) -> Task:
-        return tl.readback(name, size, after=[after], bandwidth_bytes_per_s=p.readback_bytes_per_s,
-                           latency_ns=p.readback_latency_ns)
-
-    ds = tl.task("DS", "gpu", p.ds_clk)
-    rb_class = readback("RB DS", p.classification_bytes, kicked(ds, p.ds_export_at_clk))
-    frustum = tl.task("Frustums", XENON_THREADS, p.frustum_cpu_clk, after=[rb_class])
-    if p.other_gpu_after_ds_clk:
-        tl.task("Other GPU 1", "gpu", p.other_gpu_after_ds_clk, kind="other")
-    cull = tl.task("C", "gpu", p.cull_clk, after=[tl.fence(frustum, p.submit_latency_ns)])
-    rb_cull = readback("RB C", p.culling_bytes, kicked(cull, p.cull_export_at_clk))
-    parse = tl.task("Light setup", XENON_THREADS, p.parse_cpu_clk, after=[rb_cull])
-    if p.other_gpu_after_cull_clk:
-        tl.task("Other GPU 2", "gpu", p.other_gpu_after_cull_clk, kind="other")
-    tl.task("Light", "gpu", p.light_clk, after=[tl.fence(parse, p.submit_latency_ns)])
-    return tl
-
-
-@dataclass(frozen=True)
-class KickComparison:
-    """The demo run with each kick: how much earlier each CPU job starts with MEMEXPORT than with
-    a callback, and how much shorter the frame is (both in ticks; ms by the properties)."""
-
-    memexport: Schedule
-    callback: Schedule
-    start_gain_tick: dict[str, int]
-    frame_gain_tick: int
-
-    def start_gain_ms(self, job: str) -> float:
-        return self.memexport.clocks.tick_to_ms(self.start_gain_tick[job])
-
-    @property
-    def frame_gain_ms(self) -> float:
-        return self.memexport.clocks.tick_to_ms(self.frame_gain_tick)
-
-    def summary(self) -> str:
-        m, cb = self.memexport, self.callback
-        lines = [f"frame: memexport {m.frame_ms:.4f} ms, callback {cb.frame_ms:.4f} ms, "
-                 f"MEMEXPORT saves {self.frame_gain_ms * 1e3:.2f} us"]
-        for job, gain in self.start_gain_tick.items():
-            lines.append(f"{job}: starts at {m.task(job).start_ms:.4f} ms with MEMEXPORT, "
-                         f"{cb.task(job).start_ms:.4f} ms with a callback "
-                         f"({self.start_gain_ms(job) * 1e3:.2f} us earlier)")
-        return "\n".join(lines)
-
-
-def compare_kicks(params: DemoParams | None = None, **overrides) -> KickComparison:
-    """Run ``tiled_deferred_demo`` with each kick and compare the CPU jobs' starts and frames."""
-    mem = tiled_deferred_demo("memexport", params, **overrides).run()
-    cb = tiled_deferred_demo("callback", params, **overrides).run()
-    gains = {r.name: cb.task(r.name).start_tick - r.start_tick
-             for r in mem.tasks if r.kind == "cpu"}
-    return KickComparison(mem, cb, gains, cb.frame_tick - mem.frame_tick)

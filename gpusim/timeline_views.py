@@ -8,19 +8,16 @@ that ran something (GPU on top, CPU threads below), labelled boxes, a marker and
 each MEMEXPORT token, callback and fence, and a time axis in ms.
 
 Nothing here computes a time; files are written to a temporary name and renamed into place.
-``python -m gpusim.timeline_views --out DIR`` writes both views of the tiled deferred demo for
-each kick and prints how much earlier MEMEXPORT starts the CPU jobs.
+(The tiled deferred demo's views are written by its technique: ``python -m passes.tiled_cpu
+--out DIR``.)
 """
 from __future__ import annotations
 
-import argparse
 import json
-import sys
 from pathlib import Path
 
 from gpusim.atomic import save_figure, write_text
-from gpusim.errors import GpusimError
-from gpusim.timeline import KICKS, Schedule, compare_kicks
+from gpusim.timeline import Schedule
 
 SIGNAL_LABELS = {"memexport": "MEMEXPORT", "callback": "callback", "fence": "fence"}
 SIGNAL_COLOURS = {"memexport": "tab:red", "callback": "tab:purple", "fence": "tab:gray"}
@@ -164,26 +161,3 @@ def write_timeline_png(schedule: Schedule, path: Path, title: str | None = None)
 def _sign(y: dict[str, int], src, dst) -> int:
     """+1 when the arrow goes down the rows (source above destination), -1 when up, 0 level."""
     return (y[dst.resource] > y[src.resource]) - (y[dst.resource] < y[src.resource])
-
-
-def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description="Write the tiled deferred timeline demo's views.")
-    ap.add_argument("--out", type=Path, required=True)
-    args = ap.parse_args(argv)
-    try:
-        args.out.mkdir(parents=True, exist_ok=True)
-        cmp = compare_kicks()
-        for kick in KICKS:
-            sched = getattr(cmp, kick)
-            write_chrome_trace(sched, args.out / f"timeline_{kick}.json")
-            write_timeline_png(sched, args.out / f"timeline_{kick}.png",
-                               f"tiled deferred, kicked by {SIGNAL_LABELS[kick]}: "
-                               f"{sched.frame_ms:.4f} ms")
-    except (GpusimError, OSError) as exc:
-        print(f"gpusim: {exc}", file=sys.stderr)
-        raise SystemExit(2) from None
-    print(cmp.summary())
-
-
-if __name__ == "__main__":
-    main()

@@ -405,10 +405,10 @@ def _timelines(p: Params, machine: Machine, frame: FrameResult, cls, cul,
     consts = shaders.CONSTS_PER_LIGHT
     draws = [(n, lights_per_draw(machine, kind, p.specular, p.indexing), consts[kind]) for kind, n in per_tile]
     lights_consts = sum(consts[lt["kind"]] for lt in frame_lights(p))
-    jobs = tiled_cpu.cpu_jobs(cls.tiles, sky_free, cls.tiles * cul.columns, draws, lights_consts,
-                              p.constants)
+    jobs = tiled_cpu.cpu_jobs(machine, cls.tiles, sky_free, cls.tiles * cul.columns, draws,
+                              lights_consts, p.constants)
     frame.timelines.update(tiled_cpu.frame_timelines(
-        stage_clk(frame, "classification_ms"), stage_clk(frame, "cull_ms"),
+        machine, stage_clk(frame, "classification_ms"), stage_clk(frame, "cull_ms"),
         stage_clk(frame, "lighting_ms"), cls.readback_bytes, cul.readback_bytes, jobs))
     frame.notes["cpu_jobs"] = asdict(jobs)
 

@@ -141,9 +141,8 @@ def test_memexport_starts_the_cpu_jobs_earlier_than_a_callback():
     f = td.run(make_params(td.Params, {"width": 160, "height": 96}), X360, "vector")
     mem, cb = f.timelines["memexport"], f.timelines["callback"]
     gain = cb.task("Frustums").start_tick - mem.task("Frustums").start_tick
-    from gpusim.timeline import CALLBACK_LATENCY_NS, MEMEXPORT_TOKEN_LATENCY_NS
-
-    assert gain == mem.clocks.ns_to_tick(CALLBACK_LATENCY_NS - MEMEXPORT_TOKEN_LATENCY_NS)
+    lat = X360.timeline_latencies  # the machine file's callback and MEMEXPORT token latencies
+    assert gain == mem.clocks.ns_to_tick(lat.callback_ns - lat.memexport_token_ns)
     assert mem.frame_tick < cb.frame_tick
     ds_clk = sum(q.total_clk for q in f.passes if q.name.startswith("classify_"))
     assert mem.task("DS").end_tick == ds_clk * mem.clocks.ticks_per_clk("gpu")

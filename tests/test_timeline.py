@@ -1,7 +1,8 @@
 """The discrete-event timeline: exact clocks, first-in first-out ties, dependencies and signals
 respected, one task at a time per resource (over random task graphs), the MEMEXPORT-against-
 callback gain, and the trace JSON and PNG views; extremes: empty, zero-duration, 10,000 tasks, a
-cycle."""
+cycle. Clocks, CPU threads and latencies come from the machine files (``machine_timeline``); the
+tiled deferred demo these tests drive lives with its technique (``passes/tiled_cpu.py``)."""
 from __future__ import annotations
 
 import json
@@ -12,11 +13,14 @@ from hypothesis import strategies as st
 
 from gpusim.errors import GpusimError
 from gpusim.machines import load_machine
-from gpusim.timeline import (CALLBACK_LATENCY_NS, MEMEXPORT_TOKEN_LATENCY_NS, PS3_CLOCKS, SPES,
-                             XBOX360_CLOCKS, XENON_THREADS, CriticalStep, DemoParams, EventQueue,
-                             MachineClocks, Signal, Timeline, compare_kicks, ps3_timeline,
-                             random_timeline, tiled_deferred_demo, xbox360_timeline)
-from gpusim.timeline_views import chrome_trace, main, write_chrome_trace, write_timeline_png
+from gpusim.timeline import (CriticalStep, EventQueue, MachineClocks, Signal, Timeline,
+                             machine_timeline, random_timeline)
+from gpusim.timeline_views import chrome_trace, write_chrome_trace, write_timeline_png
+from passes.tiled_cpu import DemoParams, compare_kicks, main, tiled_deferred_demo
+
+X360, PS3 = load_machine("x360"), load_machine("ps3")
+XBOX360_CLOCKS, PS3_CLOCKS = X360.clocks(), PS3.clocks()
+XENON_THREADS, SPES = X360.cpu.threads, PS3.cpu.spes
 
 GRAPHS = settings(max_examples=150, deadline=None, database=None,
                   suppress_health_check=[HealthCheck.too_slow])
@@ -24,7 +28,7 @@ GPU_TICKS, CPU_TICKS, NS_TICKS = 32, 5, 16  # at 500 MHz / 3.2 GHz, base 16 GHz
 
 
 def small_timeline() -> Timeline:
-    tl = Timeline(XBOX360_CLOCKS)
+    tl = Timeline(XBOX360_CLOCKS, X360.timeline_latencies)
     tl.add_resource("gpu", "gpu", in_order=True)
     tl.add_resource("copy", "gpu")
     for k in range(3):
@@ -42,9 +46,10 @@ def test_base_tick_is_the_lcm_of_the_clocks_and_a_nanosecond():
     c = XBOX360_CLOCKS
     assert c.base_hz == 16_000_000_000  # a tick is 62.5 ps
     assert (c.ticks_per_clk("gpu"), c.ticks_per_clk("cpu"), c.ns_to_tick(1)) == (32, 5, 16)
+    assert c == MachineClocks(gpu_hz=500_000_000, cpu_hz=3_200_000_000)
     assert PS3_CLOCKS == XBOX360_CLOCKS
-    assert MachineClocks.for_machine(load_machine("x360")) == XBOX360_CLOCKS
-    assert MachineClocks.for_machine(load_machine("ps3")) == PS3_CLOCKS
+    assert MachineClocks.for_machine(X360) == XBOX360_CLOCKS
+    assert MachineClocks.for_machine(PS3) == PS3_CLOCKS
 
 
 @given(st.integers(1, 5_000_000_000), st.integers(1, 5_000_000_000))
@@ -168,13 +173,13 @@ def test_memexport_gain_over_callback_is_what_the_latencies_imply(gpu5, token_ns
 
 
 def test_demo_memexport_starts_the_cpu_jobs_earlier_by_the_implied_amount():
-    p = DemoParams()
-    cmp = compare_kicks(p)
+    p, lat = DemoParams(), X360.timeline_latencies
+    cmp = compare_kicks(X360, p)
     per_kick = ((p.ds_clk - p.ds_export_at_clk) * GPU_TICKS
-                + (p.callback_latency_ns - p.token_latency_ns) * NS_TICKS)
+                + (lat.callback_ns - lat.memexport_token_ns) * NS_TICKS)
     assert cmp.start_gain_tick["Frustums"] == per_kick
     second = ((p.cull_clk - p.cull_export_at_clk) * GPU_TICKS
-              + (p.callback_latency_ns - p.token_latency_ns) * NS_TICKS)
+              + (lat.callback_ns - lat.memexport_token_ns) * NS_TICKS)
     # The GPU waits for the frustum job, so the first gain carries into the second kick.
     assert cmp.start_gain_tick["Light setup"] == per_kick + second
     assert cmp.frame_gain_tick == per_kick + second
@@ -184,13 +189,13 @@ def test_demo_memexport_starts_the_cpu_jobs_earlier_by_the_implied_amount():
 
 
 def test_demo_other_gpu_work_hides_the_kick_from_the_frame():
-    cmp = compare_kicks(other_gpu_after_ds_clk=200_000, other_gpu_after_cull_clk=400_000)
+    cmp = compare_kicks(X360, other_gpu_after_ds_clk=200_000, other_gpu_after_cull_clk=400_000)
     assert cmp.frame_gain_tick == 0
     assert cmp.start_gain_tick["Frustums"] > 0 and cmp.start_gain_tick["Light setup"] > 0
 
 
 def test_demo_shape_and_critical_path():
-    s = tiled_deferred_demo("memexport").run()
+    s = tiled_deferred_demo(X360, "memexport").run()
     assert [r.name for r in s.tasks] == ["DS", "RB DS", "Frustums", "C", "RB C", "Light setup",
                                          "Light"]
     assert [r.resource for r in s.tasks if r.kind == "gpu"] == ["gpu"] * 3
@@ -199,7 +204,7 @@ def test_demo_shape_and_critical_path():
         ("DS", "start"), ("RB DS", "memexport"), ("Frustums", "after"), ("C", "fence"),
         ("RB C", "memexport"), ("Light setup", "after"), ("Light", "fence")]
     assert s.frame_tick == s.task("Light").end_tick
-    cb = tiled_deferred_demo("callback").run()
+    cb = tiled_deferred_demo(X360, "callback").run()
     assert [c.reason for c in cb.critical_path][1] == "callback"
     for u in s.resources:
         assert u.busy_tick + u.idle_tick == s.frame_tick
@@ -241,12 +246,49 @@ def test_readback_costs_latency_plus_bytes_over_bandwidth_in_whole_clocks():
 
 
 def test_console_builders():
-    x = xbox360_timeline()
+    x = machine_timeline(X360)
     assert [r.name for r in x.resources] == ["gpu", "copy", *XENON_THREADS]
+    assert XENON_THREADS == tuple(f"xenon{c}.{t}" for c in range(3) for t in range(2))
     assert len(XENON_THREADS) == 6 and x.resources[0].in_order
-    p = ps3_timeline()
-    assert [r.name for r in p.resources][-6:] == list(SPES)
+    assert (x.clocks, x.latencies) == (XBOX360_CLOCKS, X360.timeline_latencies)
+    p = machine_timeline(PS3)
+    assert [r.name for r in p.resources] == ["gpu", "copy", "ppe.0", "ppe.1", *SPES]
+    assert SPES == tuple(f"spe{k}" for k in range(6))
     assert sum(r.domain == "cpu" for r in p.resources) == 8
+    assert p.latencies == PS3.timeline_latencies and p.latencies.memexport_token_ns is None
+
+
+def test_machine_timeline_defaults_are_the_machine_files_values():
+    """The figures that were module constants here are now machine data, the same numbers."""
+    lat = X360.timeline_latencies
+    assert (lat.callback_ns, lat.memexport_token_ns, lat.submit_ns, lat.readback_ns,
+            lat.readback_bytes_per_s) == (20_000, 1_000, 5_000, 1_000, 10_800_000_000)
+    tl = machine_timeline(X360)
+    g = tl.task("G", "gpu", 100)
+    tok, cb = tl.memexport_token(g, 50), tl.callback(g)
+    job = tl.task("J", XENON_THREADS, 1, after=[tok])
+    fence = tl.fence(job)
+    rb = tl.readback("RB", 10_800, after=[cb])
+    assert [tl._signals[x.name].latency_tick for x in (tok, cb, fence)] == [
+        1_000 * NS_TICKS, 20_000 * NS_TICKS, 5_000 * NS_TICKS]
+    assert rb.duration_tick == (1_000 + 1_000) * NS_TICKS
+    slow = machine_timeline(load_machine("x360", sets={"callback_latency_ns": 30_000}))
+    assert slow._signals[slow.callback(slow.task("G", "gpu", 1)).name].latency_tick == \
+        30_000 * NS_TICKS
+
+
+def test_a_hand_built_timeline_without_latencies_needs_them_given():
+    tl = Timeline(XBOX360_CLOCKS)
+    tl.add_resource("gpu", "gpu", in_order=True)
+    tl.add_resource("copy", "gpu")
+    g = tl.task("G", "gpu", 10)
+    for call in (lambda: tl.callback(g), lambda: tl.memexport_token(g, 1), lambda: tl.fence(g),
+                 lambda: tl.readback("r", 10), lambda: tl.readback("r", 10, latency_ns=0)):
+        with pytest.raises(GpusimError, match="no machine latencies") as exc:
+            call()
+        assert "\n" not in str(exc.value)
+    tl.callback(g, latency_ns=10)
+    tl.readback("r", 10, bandwidth_bytes_per_s=10, latency_ns=0)
 
 
 # --- random task graphs -------------------------------------------------------------------------
@@ -376,11 +418,11 @@ def test_random_graphs_give_valid_traces(tl):
 # --- determinism --------------------------------------------------------------------------------
 
 def test_same_input_same_output():
-    a = tiled_deferred_demo("callback").run()
-    b = tiled_deferred_demo("callback").run()
+    a = tiled_deferred_demo(X360, "callback").run()
+    b = tiled_deferred_demo(X360, "callback").run()
     assert a == b
     assert json.dumps(chrome_trace(a)) == json.dumps(chrome_trace(b))
-    built = [random_timeline(500, 7).run() for _ in range(2)]
+    built = [random_timeline(X360, 500, 7).run() for _ in range(2)]
     assert built[0] == built[1]
 
 
@@ -411,7 +453,7 @@ def check_trace(doc: dict) -> None:
 
 
 def test_demo_trace_validates_and_names_every_lane(tmp_path):
-    s = tiled_deferred_demo("memexport").run()
+    s = tiled_deferred_demo(X360, "memexport").run()
     path = tmp_path / "t.json"
     write_chrome_trace(s, path)
     doc = json.loads(path.read_text())
@@ -430,12 +472,13 @@ def test_demo_trace_validates_and_names_every_lane(tmp_path):
 @pytest.mark.parametrize("kick", ["memexport", "callback"])
 def test_png_is_written_and_is_a_png(tmp_path, kick):
     path = tmp_path / "t.png"
-    write_timeline_png(tiled_deferred_demo(kick).run(), path, title=kick)
+    write_timeline_png(tiled_deferred_demo(X360, kick).run(), path, title=kick)
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert list(tmp_path.iterdir()) == [path]
 
 
 def test_views_main_writes_both_kicks(tmp_path, capsys):
+    """``python -m passes.tiled_cpu --out DIR``: the demo's views (formerly timeline_views')."""
     main(["--out", str(tmp_path / "out")])
     names = sorted(p.name for p in (tmp_path / "out").iterdir())
     assert names == ["timeline_callback.json", "timeline_callback.png",
@@ -444,7 +487,7 @@ def test_views_main_writes_both_kicks(tmp_path, capsys):
 
 
 def test_unwritable_path_is_one_line(tmp_path):
-    s = tiled_deferred_demo().run()
+    s = tiled_deferred_demo(X360).run()
     for write in (write_chrome_trace, write_timeline_png):
         with pytest.raises(GpusimError, match="cannot write") as exc:
             write(s, tmp_path / "missing" / "x.out")
@@ -454,7 +497,7 @@ def test_unwritable_path_is_one_line(tmp_path):
 # --- extremes -----------------------------------------------------------------------------------
 
 def test_empty_timeline(tmp_path):
-    for tl in (Timeline(XBOX360_CLOCKS), xbox360_timeline()):
+    for tl in (Timeline(XBOX360_CLOCKS), machine_timeline(X360), machine_timeline(PS3)):
         s = tl.run()
         assert (s.tasks, s.signals, s.critical_path, s.frame_tick, s.events) == ((), (), (), 0, 0)
         assert s.frame_ms == 0.0 and s.frame().empty
@@ -476,7 +519,7 @@ def test_zero_duration_tasks():
 
 
 def test_ten_thousand_tasks():
-    tl = random_timeline(10_000, 1)
+    tl = random_timeline(X360, 10_000, 1)
     s = tl.run()
     assert len(s.tasks) == 10_000 and s.events >= 20_000
     lanes: dict[str, int] = {}
@@ -517,6 +560,11 @@ def test_self_dependency_and_token_cycle():
         tl.run()
 
 
+def _ps3_token():
+    tl = machine_timeline(PS3)
+    return tl.memexport_token(tl.task("g", "gpu", 5), 1)
+
+
 @pytest.mark.parametrize("build, match", [
     (lambda tl: tl.task("a", "nope", 1), "unknown resource"),
     (lambda tl: tl.task("a", [], 1), "no eligible resource"),
@@ -542,9 +590,14 @@ def test_self_dependency_and_token_cycle():
     (lambda tl: MachineClocks(0, 5), "must be > 0"),
     (lambda tl: MachineClocks(5e8, 5), "whole number"),
     (lambda tl: Timeline(500), "needs MachineClocks"),
-    (lambda tl: tiled_deferred_demo("interrupt"), "unknown kick"),
-    (lambda tl: tiled_deferred_demo(ds_ms=1), "unknown parameter"),
-    (lambda tl: tiled_deferred_demo(ds_export_at_clk=10**9), "past the task's end"),
+    (lambda tl: tiled_deferred_demo(X360, "interrupt"), "unknown kick"),
+    (lambda tl: tiled_deferred_demo(X360, ds_ms=1), "unknown parameter"),
+    (lambda tl: tiled_deferred_demo(X360, ds_export_at_clk=10**9), "past the task's end"),
+    (lambda tl: tiled_deferred_demo(PS3, "memexport"), "ps3 has no MEMEXPORT"),
+    (lambda tl: compare_kicks(PS3), "ps3 has no MEMEXPORT"),
+    (lambda tl: _ps3_token(), "machine has no MEMEXPORT"),
+    (lambda tl: Timeline(XBOX360_CLOCKS, latencies={"callback_ns": 1}), "TimelineLatencies"),
+    (lambda tl: machine_timeline("x360"), "needs a Machine"),
 ])
 def test_bad_input_is_one_line(build, match):
     with pytest.raises(GpusimError, match=match) as exc:
@@ -553,7 +606,7 @@ def test_bad_input_is_one_line(build, match):
 
 
 def test_lookups_of_unknown_names_are_one_line():
-    s = tiled_deferred_demo().run()
+    s = tiled_deferred_demo(X360).run()
     with pytest.raises(GpusimError, match="no task 'nope'"):
         s.task("nope")
     with pytest.raises(GpusimError, match="no signal 'DS'"):
@@ -563,7 +616,21 @@ def test_lookups_of_unknown_names_are_one_line():
 
 
 def test_default_latencies_are_the_documented_model_choices():
-    assert CALLBACK_LATENCY_NS == 20_000 and MEMEXPORT_TOKEN_LATENCY_NS == 1_000
-    p = DemoParams()
-    assert (p.callback_latency_ns, p.token_latency_ns) == (CALLBACK_LATENCY_NS,
-                                                           MEMEXPORT_TOKEN_LATENCY_NS)
+    for m in (X360, PS3):
+        lat = m.timeline_latencies
+        assert lat.callback_ns == 20_000 and lat.submit_ns == 5_000
+        for key in ("callback_latency_ns", "submit_latency_ns", "readback_latency_ns"):
+            assert m.constants[key].source.startswith("[D] model choice"), (m.name, key)
+    assert X360.timeline_latencies.memexport_token_ns == 1_000
+    assert X360.constants["memexport_token_latency_ns"].source.startswith("[D] model choice")
+    assert X360.constants["readback_gbps"].source.startswith("[P] IEEE")
+
+
+def test_random_timeline_runs_on_either_machine():
+    for m in (X360, PS3):
+        tl = random_timeline(m, 300, 3)
+        s = tl.run()
+        check_schedule(tl, s)
+        cpu = {r.resource for r in s.tasks if r.kind == "cpu"}
+        assert cpu <= set(m.cpu.job_threads)
+    assert not any(x.kind == "memexport" for x in random_timeline(PS3, 300, 3).run().signals)
