@@ -96,11 +96,11 @@ def _reproduce_levels(args) -> int:
 def _cmd_run(args) -> int:
     from gpusim.machines import load_machine
     from gpusim.params import inapplicable, make_params
-    from passes import get_technique
+    from gpusim.technique import file_failure as technique_file_failure, get as get_technique
 
     msets, psets = _split_sets(args.set)
     machine = load_machine(args.machine, msets)
-    tech = get_technique(args.technique)
+    tech = get_technique(args.technique)  # a registered name or a technique file
     params = make_params(tech.Params, psets)
     for note in inapplicable(params, psets):
         print(f"gpusim: note: {note}", file=sys.stderr)
@@ -109,7 +109,13 @@ def _cmd_run(args) -> int:
 
     watch = out_dir is not None and args.level == "cycle"
     with record_issue() if watch else contextlib.nullcontext() as rec, progress.shown():
-        frame = tech.run(params, machine, args.level)
+        try:
+            frame = tech.run(params, machine, args.level)
+        except Exception as exc:  # a technique file's own bug is one line naming its line
+            failure = technique_file_failure(tech, exc)
+            if failure is None:
+                raise
+            raise failure from None
     if out_dir is not None:
         from gpusim.views import write_run
 
@@ -131,14 +137,37 @@ def _cmd_run(args) -> int:
     return 0
 
 
+def _list_techniques(refs: list[str]) -> dict:
+    """``gpusim list``'s techniques: those named (names or files, each must load), else every
+    registered one (one that fails to load is listed with its error, not fatal to the list)."""
+    from gpusim import technique
+    from gpusim.params import describe
+
+    def entry(t, **extra) -> dict:
+        doc = (t.__doc__ or "").strip().splitlines()
+        return {"doc": doc[0] if doc else "", **extra, "params": describe(t.Params)}
+
+    if refs:
+        out = {}
+        for ref in refs:
+            t = technique.get(ref)
+            where = {"file": str(Path(ref).resolve())} if technique.is_file_ref(ref) else {}
+            out[t.NAME] = entry(t, **where)
+        return out
+    out = {}
+    for n in technique.names():
+        try:
+            out[n] = entry(technique.get(n))
+        except GpusimError as exc:
+            out[n] = {"doc": "", "error": str(exc), "params": []}
+    return out
+
+
 def _cmd_list(args) -> int:
     from gpusim.machines import available_machines, load_machine
-    from gpusim.params import describe
-    from passes import all_techniques
 
     info = {
-        "techniques": {n: {"doc": (t.__doc__ or "").strip().splitlines()[0],
-                           "params": describe(t.Params)} for n, t in all_techniques().items()},
+        "techniques": _list_techniques(args.techniques),
         "machines": {n: load_machine(n).description for n in available_machines()},
         "levels": list(LEVELS),
     }
@@ -147,7 +176,10 @@ def _cmd_list(args) -> int:
         return 0
     print("techniques:")
     for n, t in info["techniques"].items():
-        print(f"  {n}: {t['doc']}")
+        if "error" in t:
+            print(f"  {n}: cannot be used: {t['error']}")
+            continue
+        print(f"  {n}: {t['doc']}" + (f" ({t['file']})" if "file" in t else ""))
         for p in t["params"]:
             allowed = f" one of {', '.join(p['choices'])}" if p["choices"] else ""
             rng = {(False, False): "", (True, False): f" >= {p['min']}",
@@ -233,7 +265,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.set_defaults(func=_cmd_reproduce)
 
     u = sub.add_parser("run", help="simulate one technique on one machine")
-    u.add_argument("technique", help="technique name (see gpusim list)")
+    u.add_argument("technique", help="technique name (see gpusim list) or a technique file, path/to/my_technique.py")
     u.add_argument("--machine", required=True, help="x360, ps3, or a machine TOML file")
     u.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="technique parameter, or machine.KEY=VALUE for a machine constant")
@@ -244,6 +276,8 @@ def build_parser() -> argparse.ArgumentParser:
     u.set_defaults(func=_cmd_run)
 
     ls = sub.add_parser("list", help="techniques, machines, parameters and defaults")
+    ls.add_argument("techniques", nargs="*", metavar="TECHNIQUE",
+                    help="list only these techniques: names or technique files (default: every registered one)")
     ls.add_argument("--json", action="store_true")
     ls.set_defaults(func=_cmd_list)
 

@@ -231,9 +231,9 @@ def write_report(out: Path, progress: bool = True,
                   f"{s['level']} | {s['max_row_change_pct']:.1f}% |")
     md.append("")
 
-    from passes import technique_report_sections
+    from gpusim.technique import report_sections  # each registered technique's section
 
-    md += technique_report_sections(out)
+    md += report_sections(out)
     md += ["## What is not modelled", ""] + [f"- {t}" for t in NOT_MODELLED] + [""]
     steps.update()
     steps.close()

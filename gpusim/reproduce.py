@@ -22,8 +22,8 @@ from gpusim.rows import NOT_SET_UP, Row, RowResult  # noqa: F401  (Row: re-expor
 
 
 def all_rows() -> dict:
-    """Row id -> (technique module, row spec) for every row an implemented technique covers."""
-    from passes import all_techniques
+    """Row id -> (technique module, row spec) for every row a registered technique covers."""
+    from gpusim.technique import all_techniques
 
     return {row.id: (tech, row) for tech in all_techniques().values() for row in tech.ROWS}
 

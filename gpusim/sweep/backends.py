@@ -61,9 +61,9 @@ def _pool(workers: int) -> ProcessPoolExecutor:
     methods = multiprocessing.get_all_start_methods()
     if "forkserver" in methods:  # safe with threads in the parent, and imports gpusim only once
         ctx = multiprocessing.get_context("forkserver")
-        from passes import MODULES
+        from gpusim.technique import module_names  # the registered techniques' modules
 
-        ctx.set_forkserver_preload(["gpusim.sweep.run", *MODULES.values()])
+        ctx.set_forkserver_preload(["gpusim.sweep.run", *module_names()])
     else:
         ctx = multiprocessing.get_context("spawn")
     return ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init,

@@ -39,6 +39,8 @@ def sweep_meta(spec: SweepSpec) -> dict:
             for v in axis.values:
                 if Path(str(v)).is_file():
                     scenes[str(v)] = hashlib.sha256(Path(str(v)).read_bytes()).hexdigest()
+    if Path(spec.technique).is_absolute() and Path(spec.technique).is_file():  # and an edited technique file
+        scenes[spec.technique] = hashlib.sha256(Path(spec.technique).read_bytes()).hexdigest()
     version = getattr(gpusim, "__version__", "")
     text = spec.to_toml() + json.dumps([machines, scenes, version], sort_keys=True)
     return {"gpusim_version": getattr(gpusim, "__version__", ""), "name": spec.name,

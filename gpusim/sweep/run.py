@@ -24,11 +24,11 @@ OK, FAILED = "ok", "failed"
 def point_head(point: Point) -> dict:
     """The identifying columns of a point's row (the same for a point that ran and one that failed)."""
     from gpusim.params import make_params
-    from passes import get_technique
+    from gpusim.technique import get as get_technique
 
-    tech = get_technique(point.technique)
+    tech = get_technique(point.technique)  # a name, or a technique file's absolute path
     params = dataclasses.asdict(make_params(tech.Params, dict(point.params)))
-    head = {"point": point.index, "key": point.key, "technique": point.technique,
+    head = {"point": point.index, "key": point.key, "technique": tech.NAME,
             "machine": point.machine, "level": point.level}
     head.update({MACHINE_AXIS + k: v for k, v in point.machine_set})
     head.update(params)
@@ -61,7 +61,7 @@ def run_point(point: Point, machine: Machine) -> dict:
     """The row of one point; any exception becomes a failed row carrying its one-line error."""
     try:
         from gpusim.params import make_params
-        from passes import get_technique
+        from gpusim.technique import get as get_technique
 
         head = point_head(point)
         tech = get_technique(point.technique)

@@ -151,7 +151,8 @@ def load_spec(spec: str | Path | dict) -> SweepSpec:
     if isinstance(spec, dict):
         return parse_spec(spec, "spec")
     path = resolve_spec_path(spec)
-    return parse_spec(read_toml(path, "sweep spec"), str(path), default_name=path.stem)
+    return parse_spec(read_toml(path, "sweep spec"), str(path), default_name=path.stem,
+                      base=path.parent)
 
 
 def _names(doc: dict, one: str, many: str, where: str) -> list | None:
@@ -213,11 +214,15 @@ def _axis_values(name: str, raw, where: str) -> tuple:
     return vals
 
 
-def parse_spec(doc: dict, where: str, default_name: str = "sweep") -> SweepSpec:
+def parse_spec(doc: dict, where: str, default_name: str = "sweep",
+               base: str | Path | None = None) -> SweepSpec:
+    """``base``: the folder a technique file named in the spec is relative to (the spec file's;
+    default the current folder). The spec keeps such a file as its absolute path, so that every
+    worker, whatever its folder, loads the same file."""
+    from gpusim import technique as registry
     from gpusim.levels import MAIN_LEVEL, check_level
     from gpusim.machines import load_machine
     from gpusim.params import make_params
-    from passes import get_technique
 
     unknown = set(doc) - TOP_KEYS
     if unknown:
@@ -225,7 +230,11 @@ def parse_spec(doc: dict, where: str, default_name: str = "sweep") -> SweepSpec:
                           f"(known: {', '.join(sorted(TOP_KEYS))})")
     if "technique" not in doc or not isinstance(doc["technique"], str):
         raise GpusimError(f"{where}: technique = \"NAME\" is required")
-    tech = get_technique(doc["technique"])
+    tech_ref = registry.resolve(doc["technique"], base)
+    try:
+        tech = registry.get(tech_ref)
+    except GpusimError as exc:
+        raise GpusimError(f"{where}: {exc}") from None
     fields = {f.name: f for f in dataclasses.fields(tech.Params)}
     reserved = set(fields) & set(RESERVED_COLUMNS)
     if reserved:  # a guard for future techniques: parameter columns sit beside the result columns
@@ -322,7 +331,7 @@ def parse_spec(doc: dict, where: str, default_name: str = "sweep") -> SweepSpec:
         raise GpusimError(f"{where}: name must be a non-empty string")
     desc = doc.get("description", "")
     ms = tuple(sorted((k, float(v)) for k, v in machine_set.items()))
-    return SweepSpec(name, tech.NAME, tuple(machines), tuple(levels), tuple(axes), mode,
+    return SweepSpec(name, tech_ref, tuple(machines), tuple(levels), tuple(axes), mode,
                      samples if mode == "random" else None, seed, ms, str(desc))
 
 

@@ -1,0 +1,370 @@
+"""What a technique is, and where gpusim finds one: the ``Technique`` protocol and the registry.
+
+A technique is a Python module (built in, in any file, or in an installed package) that provides
+
+- ``NAME: str``: the name its results carry (file names, JSON, sweep rows): letters, digits,
+  ``_``, ``.`` or ``-``;
+- ``Params``: a frozen dataclass, one field per parameter, each with a default and, in its
+  ``metadata``, ``doc`` and any of ``min``/``max``/``choices``/``only_with`` (``gpusim.params``),
+  so that ``--set key=value`` and sweep axes are parsed and checked before anything runs;
+- ``run(p, machine, level, listener=None) -> gpusim.frame.FrameResult``: the frame costed on
+  ``machine`` at fidelity ``level``, usually a ``gpusim.graph.FrameGraph`` declared from ``p``
+  and handed to ``gpusim.execute.run_graph``; ``listener`` is told every draw as it is costed;
+
+and optionally
+
+- ``ROWS: list[gpusim.rows.Row]``: published rows it reproduces (default: none);
+- ``metric(frame, name) -> float``: the value of a row's metric (default: ``frame.total_ms``
+  for every name);
+- ``metric_steps(frame, name) -> list[DrawCost]``: the steps whose largest names a row's
+  bottleneck (default: the steps of the metric's kind);
+- ``REPORT_SECTION``: its section of the reproduction report, a callable
+  ``section(out, data) -> list[str]`` or the name of one (``"pkg.mod"`` for its ``section``,
+  or ``"pkg.mod:function"``); without it the ``gpusim.report_sections`` entry point of the same
+  name is used, if any.
+
+The registry knows techniques by name through the entry-point group ``gpusim.techniques``
+(``name = "package.module"``): gpusim's own three are registered there by its pyproject.toml
+exactly as an installed package registers its own, so the engine names no technique and imports
+nothing from ``passes``. Anything that looks like a path (ends in ``.py`` or has a ``/``) is a
+technique file, imported from there. Every technique, from wherever, is checked against the
+protocol when it is loaded; what is missing or wrong is one ``GpusimError`` line, and the
+optional members get their defaults, so callers use ``tech.ROWS`` and ``tech.metric`` on any.
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import importlib
+import importlib.metadata
+import importlib.util
+import inspect
+import os
+import re
+import sys
+from pathlib import Path
+from types import ModuleType
+from typing import TYPE_CHECKING, Callable, Protocol, runtime_checkable
+
+from gpusim.errors import GpusimError
+from gpusim.rows import Row
+
+if TYPE_CHECKING:
+    from gpusim.frame import FrameResult
+    from gpusim.machines import Machine
+
+GROUP = "gpusim.techniques"
+REPORT_GROUP = "gpusim.report_sections"
+FILE_PACKAGE = "gpusim_file_techniques"
+"""Technique files are imported as ``gpusim_file_techniques.<file stem>`` (never under a bare
+name, which could shadow an installed module), so parameter errors name the file's stem."""
+REQUIRED = ("NAME", "Params", "run")
+NAME_RE = re.compile(r"[A-Za-z0-9_.-]+")
+HINT = "a technique module defines NAME, Params and run; see the README's Writing a technique"
+
+
+@runtime_checkable
+class Technique(Protocol):
+    """The members a technique module has once the registry has loaded it (the optional ones
+    filled with their defaults). See the module docstring for what each means."""
+
+    NAME: str
+    Params: type
+    ROWS: list[Row]
+
+    def run(self, p, machine: Machine, level: str, listener=None) -> FrameResult: ...
+
+    def metric(self, frame: FrameResult, name: str) -> float: ...
+
+
+def default_metric(frame: FrameResult, name: str) -> float:
+    """A technique without ``metric``: every metric is the frame's total time."""
+    return frame.total_ms
+
+
+# --- checking ------------------------------------------------------------------------------------
+
+def _run_problem(run) -> str | None:
+    if not callable(run):
+        return "run is not a function"
+    try:
+        inspect.signature(run).bind(None, None, None)
+    except TypeError:
+        return "run must take (p, machine, level, listener=None)"
+    except ValueError:  # a builtin without a signature: trust it
+        pass
+    return None
+
+
+def _params_problem(cls) -> str | None:
+    if not (isinstance(cls, type) and dataclasses.is_dataclass(cls)):
+        return "Params is not a dataclass"
+    if not cls.__dataclass_params__.frozen:
+        return "Params is not frozen (@dataclass(frozen=True))"
+    bare = [f.name for f in dataclasses.fields(cls)
+            if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING]
+    if bare:
+        return f"Params field(s) {', '.join(bare)} have no default"
+    return None
+
+
+def check(module: ModuleType, where: str) -> ModuleType:
+    """``module`` checked against the protocol, its optional members given their defaults;
+    otherwise one ``GpusimError`` line, prefixed with ``where``, saying what is missing or
+    wrong."""
+    missing = [n for n in REQUIRED if not hasattr(module, n)]
+    if missing:
+        raise GpusimError(f"{where}: not a technique: missing {', '.join(missing)} ({HINT})")
+    problems = []
+    name = module.NAME
+    if not isinstance(name, str) or not NAME_RE.fullmatch(name):
+        problems.append(f"NAME must be a non-empty string of letters, digits, _ . or -, "
+                        f"got {str(name)[:40]!r}")
+    problems += [p for p in (_params_problem(module.Params), _run_problem(module.run)) if p]
+    rows = getattr(module, "ROWS", [])
+    if not isinstance(rows, (list, tuple)) or not all(isinstance(r, Row) for r in rows):
+        problems.append("ROWS must be a list of gpusim.rows.Row")
+    for opt in ("metric", "metric_steps"):
+        if hasattr(module, opt) and not callable(getattr(module, opt)):
+            problems.append(f"{opt} is not a function")
+    sec = getattr(module, "REPORT_SECTION", None)
+    if sec is not None and not (callable(sec) or isinstance(sec, str)):
+        problems.append("REPORT_SECTION must be a function or a module name")
+    if problems:
+        raise GpusimError(f"{where}: not a technique: {'; '.join(problems)}")
+    if not hasattr(module, "ROWS"):
+        module.ROWS = []
+    if not hasattr(module, "metric"):
+        module.metric = default_metric
+    return module
+
+
+def _load_error(where: str, exc: BaseException) -> GpusimError:
+    if isinstance(exc, GpusimError):
+        return GpusimError(f"{where}: {str(exc).splitlines()[0] if str(exc) else 'bad input'}")
+    text = " ".join(str(exc).split()) or "no message"
+    if isinstance(exc, SyntaxError) and exc.lineno:
+        text = f"{exc.msg} (line {exc.lineno})"
+    return GpusimError(f"{where}: cannot load: {type(exc).__name__}: {text[:300]}")
+
+
+# --- technique files -----------------------------------------------------------------------------
+
+_FILES: dict[Path, ModuleType] = {}
+
+
+def is_file_ref(ref: str) -> bool:
+    """Whether a technique reference is a file (ends in ``.py`` or holds a path separator)
+    rather than a registered name."""
+    ref = str(ref)
+    return ref.endswith(".py") or "/" in ref or os.sep in ref
+
+
+def _module_name(path: Path) -> str:
+    stem = re.sub(r"\W", "_", path.stem) or "technique"
+    name = f"{FILE_PACKAGE}.{stem}"
+    taken = sys.modules.get(name)
+    if taken is not None and Path(getattr(taken, "__file__", "")) != path:
+        name += "_" + hashlib.sha256(str(path).encode()).hexdigest()[:8]
+    return name
+
+
+def load_file(path: str | Path) -> ModuleType:
+    """The technique in the Python file ``path``, imported once per process and checked.
+    A missing file, an import that fails and a module that is not a technique are one line
+    naming the file."""
+    shown = str(path)
+    p = Path(path).expanduser()
+    try:
+        p = p.resolve()
+    except OSError:
+        pass
+    if p in _FILES:
+        return _FILES[p]
+    if not p.is_file():
+        raise GpusimError(f"no technique file {shown} ({'a folder' if p.is_dir() else 'not found'})")
+    name = _module_name(p)
+    spec = importlib.util.spec_from_file_location(name, p)
+    if spec is None or spec.loader is None:
+        raise GpusimError(f"{shown}: cannot load: not a Python source file")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module  # a dataclass looks its module up while the file executes
+    try:
+        try:
+            spec.loader.exec_module(module)
+        except KeyboardInterrupt:
+            raise
+        except BaseException as exc:  # a technique file's own failure, SystemExit included
+            raise _load_error(shown, exc) from None
+        check(module, shown)
+    except BaseException:
+        sys.modules.pop(name, None)
+        raise
+    module.__technique_file__ = str(p)
+    _FILES[p] = module
+    return module
+
+
+def file_failure(tech: ModuleType, exc: BaseException) -> GpusimError | None:
+    """A file technique's own exception (its ``run`` raised ``exc``) as one line naming the
+    file's innermost line on the way, so that a user's bug reads like bad input; None for a
+    technique that is not from a file, or for a ``GpusimError`` (already one line)."""
+    path = getattr(tech, "__technique_file__", None)
+    if path is None or isinstance(exc, GpusimError):
+        return None
+    import traceback
+
+    lines = [f.lineno for f in traceback.extract_tb(exc.__traceback__) if f.filename == path]
+    at = f" (line {lines[-1]})" if lines else ""
+    text = " ".join(str(exc).split()) or "no message"
+    return GpusimError(f"{path}: run failed{at}: {type(exc).__name__}: {text[:300]}")
+
+
+# --- registered techniques -----------------------------------------------------------------------
+
+_REGISTRY: dict[str, object] | None = None   # name -> EntryPoint
+_CONFLICTS: dict[str, list[str]] = {}
+_LOADED: dict[str, ModuleType] = {}
+
+
+def refresh() -> None:
+    """Forget the entry points read and the techniques loaded by name (after installing a
+    package, or in a test that changes the entry points)."""
+    global _REGISTRY
+    _REGISTRY = None
+    _CONFLICTS.clear()
+    _LOADED.clear()
+
+
+def _registry() -> dict[str, object]:
+    global _REGISTRY
+    if _REGISTRY is None:
+        reg: dict[str, object] = {}
+        for ep in importlib.metadata.entry_points(group=GROUP):
+            if ep.name in reg and reg[ep.name].value != ep.value:
+                _CONFLICTS.setdefault(ep.name, [reg[ep.name].value]).append(ep.value)
+                continue
+            reg.setdefault(ep.name, ep)
+        _REGISTRY = reg
+    return _REGISTRY
+
+
+def names() -> list[str]:
+    """The registered technique names, in entry-point order."""
+    return list(_registry())
+
+
+def module_names() -> list[str]:
+    """The modules the registered techniques live in (without importing them): what a worker
+    process may import ahead of its first point."""
+    return [ep.value.split(":")[0] for ep in _registry().values()]
+
+
+def _unknown(name: str) -> GpusimError:
+    known = names()
+    if not known:
+        return GpusimError(f"unknown technique {name!r} (known: none: no package registers the "
+                           f"{GROUP} entry points; install gpusim with python -m pip install -e .)")
+    return GpusimError(f"unknown technique {name!r} (known: {', '.join(known)}; or a technique "
+                       f"file, path/to/technique.py)")
+
+
+def _load_registered(name: str) -> ModuleType:
+    if name in _LOADED:
+        return _LOADED[name]
+    reg = _registry()
+    if name not in reg:
+        raise _unknown(name)
+    if name in _CONFLICTS:
+        raise GpusimError(f"technique {name!r} is registered by more than one package "
+                          f"({', '.join(_CONFLICTS[name])}): uninstall one")
+    ep = reg[name]
+    where = f"technique {name!r} (entry point {ep.value})"
+    try:
+        module = ep.load()
+    except KeyboardInterrupt:
+        raise
+    except BaseException as exc:
+        raise _load_error(where, exc) from None
+    if not isinstance(module, ModuleType):
+        raise GpusimError(f"{where}: not a technique: the entry point must name a module")
+    check(module, where)
+    if module.NAME != name:
+        raise GpusimError(f"{where}: its NAME is {module.NAME!r}; an entry point's name must be "
+                          f"its technique's NAME")
+    _LOADED[name] = module
+    return module
+
+
+def resolve(ref: str, base: str | Path | None = None) -> str:
+    """A technique reference made independent of the current folder: a name is kept, a file
+    becomes its absolute path (a relative one taken from ``base``, else the current folder)."""
+    if not is_file_ref(ref):
+        return ref
+    p = Path(ref).expanduser()
+    if not p.is_absolute() and base is not None:
+        p = Path(base) / p
+    return str(p.absolute())
+
+
+def get(ref: str, base: str | Path | None = None) -> ModuleType:
+    """The technique ``ref`` names: a registered name, or a technique file (relative to
+    ``base`` when given)."""
+    if not isinstance(ref, str) or not ref:
+        raise GpusimError(f"a technique is a name or a file, got {ref!r}")
+    if is_file_ref(ref):
+        return load_file(resolve(ref, base) if base is not None else ref)
+    return _load_registered(ref)
+
+
+def all_techniques() -> dict[str, ModuleType]:
+    """Every registered technique by name, loaded and checked (file techniques are not
+    registered: they are used where they are named)."""
+    return {name: _load_registered(name) for name in names()}
+
+
+# --- report sections -----------------------------------------------------------------------------
+
+def _named_callable(spec: str, where: str) -> Callable:
+    mod, _, attr = spec.partition(":")
+    try:
+        obj = importlib.import_module(mod)
+        for part in (attr or "section").split("."):
+            obj = getattr(obj, part)
+    except KeyboardInterrupt:
+        raise
+    except BaseException as exc:
+        raise _load_error(where, exc) from None
+    return obj
+
+
+def report_section(tech: ModuleType) -> Callable | None:
+    """A technique's report section (``REPORT_SECTION``, else the ``gpusim.report_sections``
+    entry point of its name), or None when it has none."""
+    where = f"report section of {tech.NAME}"
+    sec = getattr(tech, "REPORT_SECTION", None)
+    if callable(sec):
+        return sec
+    if isinstance(sec, str):
+        return _named_callable(sec, where)
+    for ep in importlib.metadata.entry_points(group=REPORT_GROUP):
+        if ep.name == tech.NAME:
+            try:
+                return ep.load()
+            except KeyboardInterrupt:
+                raise
+            except BaseException as exc:
+                raise _load_error(f"{where} (entry point {ep.value})", exc) from None
+    return None
+
+
+def report_sections(out, *args) -> list[str]:
+    """The report's technique sections in registry order: each registered technique's section
+    called as ``section(out, *args)`` (it writes its pictures into ``out``), its Markdown lines
+    joined."""
+    md: list[str] = []
+    for tech in all_techniques().values():
+        section = report_section(tech)
+        if section is not None:
+            md += section(out, *args)
+    return md
