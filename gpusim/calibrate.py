@@ -1,16 +1,17 @@
 """Fit the machine constants marked ``fitted_on`` to their training rows, and leave-one-out.
 
 Each fitted constant is fitted alone, on its own ``fitted_on`` rows, by golden-section search of
-the sum of squared relative errors over its schema range. Leave-one-out refits every constant that
-trained on a row without that row (a constant left with no rows takes its ``PRIORS`` value, the
-choice the model would make with no data) and predicts the row. ``gpusim calibrate --write``
-writes the fitted values back into the machine files.
+the sum of squared relative errors over its schema range (``_golden`` says why not scipy's bounded
+search). Leave-one-out refits every constant that trained on a row without that row (a constant
+left with no rows takes its ``PRIORS`` value, the choice the model would make with no data) and
+predicts the row. ``gpusim calibrate --write`` writes the fitted values back into the machine
+files through tomlkit, which changes only the values and keeps the files' comments and layout.
 """
 from __future__ import annotations
 
 import math
-import re
 from dataclasses import dataclass
+from pathlib import Path
 
 from gpusim.atomic import write_text
 from gpusim.errors import GpusimError
@@ -48,6 +49,15 @@ def _row_error(rid: str, machine: Machine, level: str) -> float:
 
 
 def _golden(f, lo: float, hi: float, tol: float) -> float:
+    """The lowest minimum of ``f`` on [lo, hi], to ``tol``, by golden-section search.
+
+    Kept instead of ``scipy.optimize.minimize_scalar(method="bounded")`` on purpose. The losses are
+    step functions (a constant moves whole clocks), so every point of a flat bottom is a minimum;
+    this search keeps the lower part on a tie and so ends at the flat's lower end, whatever its
+    width, and the committed fits are that end rounded. Brent's method stops anywhere in the flat:
+    on today's rows it fits x360 ``resolve_fixed_clk`` = 4200 clk, not 4199 (the flat is
+    (4199, 4200]), and at the cycle level ps3 ``fragment_issue_efficiency`` = 0.7707, not 0.7705,
+    which would move the prediction of every x360 resolve row."""
     g = (math.sqrt(5) - 1) / 2
     a, b = lo, hi
     c, d = b - g * (b - a), a + g * (b - a)
@@ -125,9 +135,29 @@ def leave_one_out(level: str = MAIN_LEVEL) -> dict[str, float]:
     return out
 
 
-def write_fits(fits: list[Fit], level: str = MAIN_LEVEL) -> None:
-    """Rewrite the ``value`` line of each fitted constant in its machine file. Only fits made at
-    the main level are written (the machine files serve it), and only when every fit is one."""
+def write_value(path: Path, key: str, value: float) -> None:
+    """Set ``constants.<key>.value`` in the machine file at ``path`` to ``value``, leaving every
+    other byte as it was (comments, order, spacing, inline or dotted tables), atomically."""
+    import tomlkit
+    from tomlkit.exceptions import TOMLKitError
+
+    try:
+        doc = tomlkit.parse(Path(path).read_text())
+    except OSError as exc:
+        raise GpusimError(f"cannot read {path}: {exc.strerror or exc}") from None
+    except TOMLKitError as exc:
+        raise GpusimError(f"malformed machine file {path}: {exc}") from None
+    constants = doc.get("constants")
+    table = constants.get(key) if isinstance(constants, dict) else None
+    if not isinstance(table, dict) or "value" not in table:
+        raise GpusimError(f"cannot write {path}: it has no constants.{key}.value")
+    table["value"] = value
+    write_text(path, tomlkit.dumps(doc))
+
+
+def write_fits(fits: list[Fit], level: str = MAIN_LEVEL, machine_dir: Path = MACHINE_DIR) -> None:
+    """Write each fitted value into its machine file (``write_value``). Only fits made at the main
+    level are written (the machine files serve it), and only when every fit is one."""
     if level != MAIN_LEVEL:
         raise GpusimError(f"calibrate --write writes fits of the {MAIN_LEVEL} level, whose "
                           f"values the machine files hold; --level {level} fits are for reading")
@@ -135,11 +165,5 @@ def write_fits(fits: list[Fit], level: str = MAIN_LEVEL) -> None:
     if bad:
         raise GpusimError(f"not writing: {bad[0].machine}.{bad[0].key}: {bad[0].problem}")
     for f in fits:
-        path = MACHINE_DIR / f"{f.machine}.toml"
-        text = path.read_text()
-        pat = re.compile(rf"(\[constants\.{re.escape(f.key)}\]\s*\nvalue = )([^\n]+)")
-        val = int(f.value) if ROUND.get(f.key) == 0 else f.value
-        text, n = pat.subn(lambda mo: f"{mo.group(1)}{val}", text)
-        if n != 1:
-            raise RuntimeError(f"cannot find constants.{f.key} value line in {path}")
-        write_text(path, text)
+        write_value(Path(machine_dir) / f"{f.machine}.toml", f.key,
+                    int(f.value) if ROUND.get(f.key) == 0 else f.value)

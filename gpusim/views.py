@@ -10,9 +10,10 @@ from pathlib import Path
 
 import numpy as np
 
-from gpusim.atomic import replace_into, write_text
+from gpusim.atomic import write_text
 from gpusim.frame import FrameResult
 from gpusim.frame_trace import write_frame_trace
+from gpusim.png import write_png  # the one array-image writer (the reports import it from here)
 from gpusim.rows import NOT_SET_UP, RowResult
 
 
@@ -67,15 +68,6 @@ def frame_table(frame: FrameResult) -> str:
         cpu = ", ".join(f"{t.name} {t.start_ms:.4f}-{t.end_ms:.4f}" for t in sched.tasks if t.kind == "cpu")
         lines.append(f"  timeline ({name}): frame {sched.frame_ms:.4f} ms; CPU jobs (ms) {cpu}")
     return "\n".join(lines)
-
-
-def write_png(path: Path, image: np.ndarray) -> None:
-    """A [0, 1] grayscale or RGB image as an 8-bit PNG."""
-    import matplotlib.image as mpimg
-
-    img = np.clip(np.nan_to_num(np.asarray(image, dtype=np.float32)), 0.0, 1.0)
-    kwargs = {"cmap": "gray", "vmin": 0.0, "vmax": 1.0} if img.ndim == 2 else {}
-    replace_into(path, lambda tmp: mpimg.imsave(tmp, img, format="png", **kwargs))
 
 
 def write_run(frame: FrameResult, out: Path) -> None:

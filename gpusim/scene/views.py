@@ -1,19 +1,18 @@
 """Views of a G-buffer: PNG images of each target and a JSON of the camera and coverage stats.
 
 Files are written under a temporary name and renamed, so no half-written file is left behind.
-PNGs are 8-bit grey or RGB, encoded here with zlib (no plotting library needed).
+PNGs are 8-bit grey or RGB, written by ``gpusim.png.write_png``.
 """
 from __future__ import annotations
 
 import colorsys
 import json
-import struct
-import zlib
 from pathlib import Path
 
 import numpy as np
 
-from gpusim.atomic import write_bytes
+from gpusim.atomic import write_text
+from gpusim.png import write_png
 from gpusim.scene.format import Scene
 from gpusim.scene.gbuffer import GBuffer
 
@@ -27,24 +26,6 @@ def material_palette() -> np.ndarray:
     for m in range(256):
         pal[m] = TALK_MATERIAL_COLORS.get(m) or colorsys.hsv_to_rgb((0.17 + 0.618034 * m) % 1.0, 0.8, 0.95)
     return pal
-
-
-def _png_bytes(image: np.ndarray) -> bytes:
-    img = np.ascontiguousarray(np.rint(np.clip(np.nan_to_num(image), 0.0, 1.0) * 255.0).astype(np.uint8))
-    h, w = img.shape[:2]
-    color_type = 0 if img.ndim == 2 else 2
-    rows = np.concatenate([np.zeros((h, 1), np.uint8), img.reshape(h, -1)], axis=1)
-
-    def chunk(tag: bytes, data: bytes) -> bytes:
-        return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", zlib.crc32(tag + data))
-
-    header = struct.pack(">IIBBBBB", w, h, 8, color_type, 0, 0, 0)
-    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header)
-            + chunk(b"IDAT", zlib.compress(rows.tobytes(), 6)) + chunk(b"IEND", b""))
-
-
-def _atomic_write(path: Path, data: bytes) -> None:
-    write_bytes(path, data)
 
 
 def images(gb: GBuffer) -> dict[str, np.ndarray]:
@@ -65,7 +46,7 @@ def write_gbuffer(gb: GBuffer, scene: Scene, out: Path, triangles: int | None = 
     written = []
     for name, img in images(gb).items():
         path = out / f"{scene.name}_{name}.png"
-        _atomic_write(path, _png_bytes(img))
+        write_png(path, img)
         written.append(path)
     stats = gb.stats()
     if triangles is not None:
@@ -76,5 +57,5 @@ def write_gbuffer(gb: GBuffer, scene: Scene, out: Path, triangles: int | None = 
                            "normal": "view space, A8R8G8B8 n * 0.5 + 0.5"},
            "images": [p.name for p in written]}
     path = out / f"{scene.name}_gbuffer.json"
-    _atomic_write(path, (json.dumps(doc, indent=1) + "\n").encode())
+    write_text(path, json.dumps(doc, indent=1) + "\n")
     return written + [path]

@@ -1,0 +1,33 @@
+"""The one writer of array images: a [0, 1] grey (H, W) or RGB (H, W, 3) array as an 8-bit PNG.
+
+Encoded by Pillow and written through ``gpusim.atomic.replace_into`` (whole or not at all, a
+failure one ``cannot write PATH`` line). Matplotlib figures are not images of arrays: they go
+through ``gpusim.atomic.save_figure``. This module imports nothing of gpusim but ``atomic``, so the
+scene views and the result views can both use it without an import cycle.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from gpusim.atomic import replace_into
+
+
+def to_uint8(image: np.ndarray) -> np.ndarray:
+    """The 8-bit codes of an image: NaN as 0, clipped to [0, 1], ``round(v * 255)`` (so a unorm8
+    value ``k / 255`` is written as ``k``). A trailing channel axis of 1 is dropped to grey."""
+    img = np.asarray(image, dtype=np.float32)
+    if img.ndim == 3 and img.shape[2] == 1:
+        img = img[..., 0]
+    if not (img.ndim == 2 or (img.ndim == 3 and img.shape[2] == 3)):
+        raise ValueError(f"a PNG image is (H, W) grey or (H, W, 3) RGB, not {img.shape}")
+    return np.rint(np.clip(np.nan_to_num(img, nan=0.0), 0.0, 1.0) * 255.0).astype(np.uint8)
+
+
+def write_png(path: Path, image: np.ndarray) -> None:
+    """``image`` (see ``to_uint8``) as an 8-bit grey or RGB PNG at ``path``, atomically."""
+    from PIL import Image
+
+    picture = Image.fromarray(np.ascontiguousarray(to_uint8(image)))
+    replace_into(Path(path), lambda tmp: picture.save(tmp, format="PNG"))
