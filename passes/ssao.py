@@ -27,10 +27,12 @@ from functools import lru_cache
 import numpy as np
 
 from gpusim.draw import Draw, RenderTarget, run_draw
-from gpusim.frame import FrameResult, LeftOut
+from gpusim.execute import run_graph
+from gpusim.frame import FrameResult
+from gpusim.graph import UNNEEDED, FrameGraph, Rejection
 from gpusim.machines import Machine
-from gpusim.reproduce import Row
-from gpusim.pipeline import EvaluatedPass, cost_pass, cost_passes, restrict
+from gpusim.pipeline import EvaluatedPass
+from gpusim.rows import Row
 from gpusim.shader.formats import get_format
 from gpusim.shader.ir import TextureBinding
 from gpusim.units import hiz
@@ -236,58 +238,53 @@ def machine_layout(p: Params, machine: Machine) -> Params:
     return replace(p, hbao_layout="soa" if machine.gpu == "xenos" else "scalar")
 
 
-def run(p: Params, machine: Machine, level: str) -> FrameResult:
+SKY_WHY = "sky only: rejected by Hi-stencil before shading"
+UPSAMPLE_OFF = "off (the talk skips it: halos are not noticeable in action)"
+
+
+def frame_graph(p: Params, machine: Machine) -> tuple[FrameGraph, dict]:
+    """The AO frame on ``machine``: linear depth, AO, the blur, the bilateral upsample (declared
+    always, live only when ``bilateral_upsample`` asks the composite to read it), and the
+    composite into the lighting buffer with sky tiles rejected by Hi-stencil. The composite is
+    the frame's output; with AO off nothing is asked for and every pass is left out."""
     p = machine_layout(p, machine)
-    frame = FrameResult(NAME, machine, level, asdict(p), [], [], {}, {})
     images, passes, extras, size = evaluate(replace(p, bilateral_hi_stencil=False))
-    tile = (int(machine["hiz_tile_w_px"]), int(machine["hiz_tile_h_px"]))
     gb = gbuffer(p)
+    tile = (int(machine["hiz_tile_w_px"]), int(machine["hiz_tile_h_px"]))
     mask = hiz.surviving_pixels(~gb.sky, *tile)
-    comp = restrict(extras["composite_unmasked"], mask)
-    shaded = [_sky_rejected(ep, p, mask) for ep in passes]
-    costed, listings = cost_passes(machine, shaded + [comp], level)
-    frame.images.update(images)
-    frame.images["composite"] = np.where(mask[..., None], images["composite_full"],
-                                         get_format("A8R8G8B8").round_trip(gb.albedo))
-    frame.listings.update(listings)
-    unmasked = cost_pass(machine, extras["composite_unmasked"], level)
-    saved = machine.clk_to_ms(unmasked.total_clk - costed[-1].total_clk)
     rejected, tiles = hiz.tiles_rejected(~gb.sky, *tile)
-    frame.left_out.append(LeftOut(
-        f"composite: {rejected} of {tiles} Hi-stencil tiles",
-        "sky only: rejected by Hi-stencil before shading", saved))
-    upsampled = next((ep for ep in passes if ep.name == "bilateral_upsample"), None)
-    if upsampled is not None and p.bilateral_hi_stencil:
-        full = cost_pass(machine, upsampled, level)
-        kept = next(q for q in costed if q.name == "bilateral_upsample")
-        frame.left_out.append(LeftOut(
-            f"bilateral_upsample: {rejected} of {tiles} Hi-stencil tiles",
-            "sky only: rejected by Hi-stencil before shading",
-            machine.clk_to_ms(full.total_clk - kept.total_clk)))
-    if p.bilateral_upsample and upsampled is None:
-        frame.left_out.append(LeftOut("bilateral_upsample", "the AO is computed at full "
-                                      "resolution: nothing to upsample", 0.0))
-    if "bilateral_upsample" in extras:
-        up = cost_pass(machine, _sky_rejected(extras["bilateral_upsample"], p, mask), level)
-        sky = " (sky tiles rejected by Hi-stencil)" if p.bilateral_hi_stencil else ""
-        frame.left_out.append(LeftOut("bilateral_upsample" + sky, "off (the talk skips it: "
-                                      "halos are not noticeable in action)",
-                                      machine.clk_to_ms(up.total_clk)))
-    if not p.enabled:
-        total = machine.clk_to_ms(sum(c.total_clk for c in costed))
-        frame.left_out = [LeftOut(", ".join(c.name for c in costed),
-                                  "AO is off: no AO work at all", total)]
-        return frame
-    frame.passes = costed
-    return frame
+    by_name = {ep.name: ep for ep in passes}
+    graph = FrameGraph(NAME)
+    graph.gpu("linear_depth", by_name["linear_depth"], reads=("depth",))
+    graph.gpu("ao", by_name["ao"], reads=("linear_depth", "noise"))
+    ao = ssao_blur.add_blur(graph, [ep for ep in passes if ep.name.startswith("blur_")], "ao")
+    upsample = by_name.get("bilateral_upsample") or extras.get("bilateral_upsample")
+    if upsample is not None:
+        sky = Rejection(mask, f"bilateral_upsample: {rejected} of {tiles} Hi-stencil tiles", SKY_WHY)
+        graph.gpu("bilateral_upsample", upsample, reads=("depth", ao, "linear_depth", "normal"),
+                  reject=sky if p.bilateral_hi_stencil else None,
+                  why_unneeded=UNNEEDED if p.bilateral_upsample else UPSAMPLE_OFF,
+                  left_out_as="bilateral_upsample (sky tiles rejected by Hi-stencil)"
+                  if p.bilateral_hi_stencil and not p.bilateral_upsample else "")
+        if p.bilateral_upsample:
+            ao = "bilateral_upsample"
+    elif p.bilateral_upsample:
+        graph.skip("bilateral_upsample", "the AO is computed at full resolution: nothing to upsample")
+    graph.gpu("composite", extras["composite_unmasked"], reads=(ao,),
+              reject=Rejection(mask, f"composite: {rejected} of {tiles} Hi-stencil tiles", SKY_WHY))
+    if p.enabled:
+        graph.output("composite")
+    else:
+        graph.output(why_none="AO is off: no AO work at all")
+    images = dict(images)
+    images["composite"] = np.where(mask[..., None], images["composite_full"],
+                                   get_format("A8R8G8B8").round_trip(gb.albedo))
+    return graph, images
 
 
-def _sky_rejected(ep: EvaluatedPass, p: Params, mask: np.ndarray) -> EvaluatedPass:
-    """``ep`` shading only ``mask`` if it is the bilateral upsample and ``bilateral_hi_stencil``
-    asks for it; any other pass as it is."""
-    if p.bilateral_hi_stencil and ep.name == "bilateral_upsample":
-        return restrict(ep, mask)
-    return ep
+def run(p: Params, machine: Machine, level: str, listener=None) -> FrameResult:
+    graph, images = frame_graph(p, machine)
+    return run_graph(graph, machine, level, asdict(machine_layout(p, machine)), images, listener)
 
 
 def metric(frame: FrameResult, name: str) -> float:

@@ -13,10 +13,12 @@ from functools import lru_cache
 import numpy as np
 
 from gpusim.draw import Draw, RenderTarget, run_draw
-from gpusim.frame import FrameResult, LeftOut
-from gpusim.pipeline import EvaluatedPass, cost_passes
+from gpusim.execute import run_graph
+from gpusim.frame import FrameResult
+from gpusim.graph import FrameGraph
 from gpusim.machines import Machine
-from gpusim.reproduce import Row
+from gpusim.pipeline import EvaluatedPass
+from gpusim.rows import Row
 from gpusim.shader.formats import get_format
 from gpusim.shader.ir import TextureBinding
 from gpusim.units.coverage import Coverage
@@ -137,11 +139,29 @@ def evaluate(p: Params) -> tuple[dict[str, np.ndarray], tuple]:
     return {"input": stored, **images}, done
 
 
-def run(p: Params, machine: Machine, level: str) -> FrameResult:
-    """Cost the blur on ``machine`` at fidelity ``level``; the images come with the result."""
+def add_blur(graph: FrameGraph, done, source: str) -> str:
+    """Declare the evaluated blur passes ``done`` on ``graph``, the first reading ``source``;
+    returns the resource the last one writes (``source`` when there is nothing to blur)."""
+    for ep in done:
+        graph.gpu(ep.name, ep, reads=(source,))
+        source = ep.run.draw.targets[0].name
+    return source
+
+
+def frame_graph(p: Params, machine: Machine | None = None) -> tuple[FrameGraph, dict]:
+    """The blur's frame: blur_h then blur_v, the blurred buffer asked for as a texture (so on an
+    EDRAM machine both passes are resolved: blur_v reads blur_h, and the frame samples blur_v)."""
     images, done = evaluate(p)
-    passes, listings = cost_passes(machine, done, level)
-    frame = FrameResult(NAME, machine, level, asdict(p), passes, [], dict(images), listings)
-    if not done:
-        frame.left_out.append(LeftOut("blur_h, blur_v", "empty AO buffer: nothing to blur", 0.0))
-    return frame
+    graph = FrameGraph(NAME)
+    out = add_blur(graph, done, "input")
+    if done:
+        graph.output(out)
+    else:
+        graph.skip("blur_h, blur_v", "empty AO buffer: nothing to blur")
+    return graph, images
+
+
+def run(p: Params, machine: Machine, level: str, listener=None) -> FrameResult:
+    """Cost the blur on ``machine`` at fidelity ``level``; the images come with the result."""
+    graph, images = frame_graph(p, machine)
+    return run_graph(graph, machine, level, asdict(p), images, listener)

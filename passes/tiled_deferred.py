@@ -30,11 +30,13 @@ from functools import lru_cache
 
 import numpy as np
 
-from gpusim.draw import Draw, RenderTarget, cost_draw, cost_resolve, program, run_draw
-from gpusim.frame import FrameResult, LeftOut
+from gpusim.draw import Draw, RenderTarget, cost_draw, run_draw
+from gpusim.execute import run_graph
+from gpusim.frame import FrameResult
+from gpusim.graph import TARGET, FrameGraph, Rejection
 from gpusim.machines import Machine
-from gpusim.pipeline import EvaluatedPass, cost_passes, cost_tiled_pass
-from gpusim.reproduce import Row
+from gpusim.pipeline import EvaluatedPass
+from gpusim.rows import Row
 from gpusim.shader.formats import get_format
 from gpusim.shader.ir import TextureBinding
 from gpusim.units.coverage import Coverage
@@ -306,111 +308,135 @@ def classification_image(cls, width: int, height: int, tile: int) -> np.ndarray:
     return np.repeat(np.repeat(rgb, tile, axis=0), tile, axis=1)[:height, :width]
 
 
-def run(p: Params, machine: Machine, level: str) -> FrameResult:
-    """DS, C and Light costed on ``machine``, with the timeline of both kicks on Xbox 360."""
-    frame = FrameResult(NAME, machine, level, asdict(p), [], [], {}, {})
+GBUFFER = ("depth", "normal", "albedo")
+
+
+def frame_graph(p: Params, machine: Machine) -> tuple[FrameGraph, dict, dict]:
+    """The talk's frame as a graph: DS (the classify passes, MRT, each read by the next), its
+    read-back, the CPU's mini-frusta, C (light culling), its read-back, the CPU job that parses
+    it into the lighting draws, and Light (the tile draws adding into the HDR target). The lit
+    HDR buffer and the read-back classification are the frame's outputs. Returns the graph, the
+    images and the notes (the CPU jobs' counts)."""
     gb = gbuffer(p.scene, p.width, p.height)
     ds_eps, cls = classification(p.scene, p.width, p.height)
     cull_ep, cul = culling(p)
-    evaluated = list(ds_eps) + ([cull_ep] if cull_ep is not None else [])
-    frame.passes, frame.listings = cost_passes(machine, evaluated, level)
     counts = cul.lights_per_tile().reshape(cls.zmin.shape)
-    frame.images.update({"light_count": light_count_heatmap(counts, gb.width, gb.height, TILE_PX),
-                         "classification": classification_image(cls, gb.width, gb.height, TILE_PX)})
+    images = {"light_count": light_count_heatmap(counts, gb.width, gb.height, TILE_PX),
+              "classification": classification_image(cls, gb.width, gb.height, TILE_PX)}
+    graph = FrameGraph(NAME)
+    src = ("depth", "gbuffer")
+    for ep in ds_eps:
+        graph.gpu(ep.name, ep, reads=src, stage="DS")
+        src = tuple(rt.name for rt in ep.run.draw.targets)
+    graph.readback("RB DS", reads=src, writes=("classification",), size_bytes=cls.readback_bytes)
     lights = frame_lights(p)
-    if cull_ep is None and lights:
-        saved = 0.0
-        if machine.gpu == "xenos":  # the draw would shade no pixel; its resolve is what is saved
-            fmt = get_format(tiled_classify.CULL_FORMAT)
-            saved = cost_resolve(machine, "cull", cul.columns, cls.tiles, fmt, fmt, level).ms
-        frame.left_out.append(LeftOut("light culling", "every tile is sky: no tile to cull against",
-                                      saved))
+    per_tile = _per_tile(p, cls, cul, lights)
+    jobs = _cpu_jobs(p, machine, cls, cul, per_tile)
+    graph.cpu("Frustums", reads=("classification",), writes=("frusta",), cpu_clk=jobs.frustum_clk)
+    graph.resource("hdr", TARGET, get_format(tiled_lights.HDR_FORMAT), gb.width, gb.height)
+    outputs = ["classification"]
     if not lights:
-        frame.left_out.append(LeftOut("light culling and lighting draws", "no lights", 0.0))
-        per_tile = []
-    elif p.lights == "every_tile":
-        frame.passes += _lighting_every_tile(p, machine, level, frame, cls)
-        lit_tiles = int((~cls.sky_tiles).sum()) if p.skip_sky_tiles else cls.tiles
-        per_tile = [(p.light_type, p.lights_per_tile)] * lit_tiles
+        graph.skip("light culling and lighting draws", "no lights")
     else:
-        per_tile = _lighting_culled(p, machine, level, frame, cls, cul, lights)
-    if machine.gpu == "xenos":
-        _timelines(p, machine, frame, cls, cul, per_tile)
-    return frame
+        fmt = get_format(tiled_classify.CULL_FORMAT)
+        graph.resource("culling", format=fmt, width=cul.columns, height=cls.tiles)
+        graph.gpu("cull_lights", cull_ep, reads=("frusta", "lights"), writes=("culling",), stage="C",
+                  skip_why=None if cull_ep is not None else "every tile is sky: no tile to cull against",
+                  left_out_as="light culling")
+        graph.readback("RB C", reads=("culling",), writes=("light_table",), size_bytes=cul.readback_bytes)
+        graph.cpu("Light setup", reads=("light_table",), writes=("light_draws",), cpu_clk=jobs.parse_clk)
+        reads = ("light_draws",) + GBUFFER
+        if p.lights == "every_tile":
+            _light_every_tile(graph, p, machine, cls, reads, images)
+        else:
+            _light_culled(graph, p, machine, cls, cul, lights, reads, images)
+        outputs.append("hdr")
+    graph.output(*outputs)
+    return graph, images, {"cpu_jobs": asdict(jobs)}
 
 
-def _lighting_every_tile(p: Params, machine: Machine, level: str, frame: FrameResult, cls):
+def run(p: Params, machine: Machine, level: str, listener=None) -> FrameResult:
+    """DS, C and Light costed on ``machine``, with the frame's CPU/GPU timeline for each way the
+    machine has of kicking the CPU jobs."""
+    graph, images, notes = frame_graph(p, machine)
+    return run_graph(graph, machine, level, asdict(p), images, listener, notes=notes)
+
+
+def _light_every_tile(graph: FrameGraph, p: Params, machine: Machine, cls, reads, images) -> None:
     """The talk's scenario: every tile has the same lights, so one full-screen evaluation gives
     every tile draw's pixels; each tile's draw is still costed on its own, as issued."""
-    images, done = evaluate(p, lights_per_draw(machine, p.light_type, p.specular, p.indexing))
-    frame.images.update(images)
-    frame.listings.update({ep.name: program(ep.run, machine).listing() for ep in done})
-    every = [cost_tiled_pass(machine, ep, TILE_PX, level) for ep in done]
-    if not p.skip_sky_tiles:
-        return every
-    passes = [cost_tiled_pass(machine, ep, TILE_PX, level, ~cls.sky_tiles) for ep in done]
-    saved = machine.clk_to_ms(sum(q.total_clk for q in every) - sum(q.total_clk for q in passes))
-    frame.left_out.append(LeftOut(f"lighting of {int(cls.sky_tiles.sum())} of {cls.tiles} tiles",
-                                  "all sky: classification marks them, no draw is issued", saved))
-    return passes
+    lit, done = evaluate(p, lights_per_draw(machine, p.light_type, p.specular, p.indexing))
+    images.update(lit)
+    sky = Rejection(~cls.sky_tiles, f"lighting of {int(cls.sky_tiles.sum())} of {cls.tiles} tiles",
+                    "all sky: classification marks them, no draw is issued")
+    for ep in done:
+        graph.gpu(ep.name, ep, reads=reads, writes=("hdr",), tile_px=TILE_PX, stage="Light",
+                  reject=sky if p.skip_sky_tiles else None)
 
 
-def _lighting_culled(p: Params, machine: Machine, level: str, frame: FrameResult, cls, cul,
-                     lights) -> list[tuple[str, int]]:
+def _light_culled(graph: FrameGraph, p: Params, machine: Machine, cls, cul, lights, reads,
+                  images) -> None:
     """The tiles' own draws; left out: dark tiles, absent light types and permutations."""
     per_draw = tuple((k, lights_per_draw(machine, k, p.specular, p.indexing)) for k in shaders.LIGHT_TYPES)
-    images, draws = _evaluate_culled(p, per_draw)
-    frame.images.update(images)
-    frame.passes += tiled_lights.cost_tiles(machine, list(draws), level, p.specular)
-    for kind in shaders.LIGHT_TYPES:
-        first = next((d for d in draws if d.kind == kind), None)
-        if first is not None:
-            frame.listings[f"light_{kind}"] = program(first.run, machine).listing()
+    lit, draws = _evaluate_culled(p, per_draw)
+    images.update(lit)
+    firsts = {}
+    for d in draws:
+        firsts.setdefault(f"light_{d.kind}", d.run)
+    graph.gpu("light_tiles", reads=reads, writes=("hdr",), stage="Light", listing_runs=firsts,
+              cost=lambda m, lv, listener: tiled_lights.cost_tiles(m, list(draws), lv, p.specular,
+                                                                   listener=listener))
     kinds = np.array([lt["kind"] for lt in lights])
-    per_tile = []
-    for t in range(cls.tiles):
-        for kind in shaders.LIGHT_TYPES:
-            n = int(cul.visible[t, kinds == kind].sum())
-            if n:
-                per_tile.append((kind, n))
     dark = int(((cul.visible.sum(axis=1) == 0) & ~cls.sky_tiles.reshape(-1)).sum())
     full = [d for d in draws if d.run.draw.coverage.pixels == TILE_PX * TILE_PX]
     if dark and full:
         fewest = min(d.run.draw.params["count"] for d in full)
-        cheapest = min(cost_draw(machine, d.run, level).total_clk for d in full
-                       if d.run.draw.params["count"] == fewest)
-        frame.left_out.append(LeftOut(
-            f"lighting of {dark} sky-free tiles", "no light reaches them (culling read-back): no "
-            f"draw is issued; saved at least the cheapest {fewest}-light tile draw each",
-            machine.clk_to_ms(dark * cheapest)))
+
+        def saved_clk(m, lv, listener):
+            return dark * min(cost_draw(m, d.run, lv).total_clk for d in full
+                              if d.run.draw.params["count"] == fewest)
+        graph.skip(f"lighting of {dark} sky-free tiles", "no light reaches them (culling read-back): "
+                   f"no draw is issued; saved at least the cheapest {fewest}-light tile draw each",
+                   saved_clk)
     for kind in shaders.LIGHT_TYPES:
         if kind not in kinds:
-            frame.left_out.append(LeftOut(f"{kind} light draws", f"no {kind} light in the frame", 0.0))
+            graph.skip(f"{kind} light draws", f"no {kind} light in the frame")
         elif not any(d.kind == kind for d in draws):
-            frame.left_out.append(LeftOut(f"{kind} light draws", f"no {kind} light reaches a tile", 0.0))
+            graph.skip(f"{kind} light draws", f"no {kind} light reaches a tile")
     present = cls.permutations()
     names = ("default", "skin", "metallic")
     for combo in itertools.product((False, True), repeat=len(names)):
         if any(combo) and combo not in present:
             label = "+".join(n for n, on in zip(names, combo) if on)
-            frame.left_out.append(LeftOut(f"shader permutation {label}", "no tile holds that "
-                                          "material combination (classification)", 0.0))
-    return per_tile
+            graph.skip(f"shader permutation {label}", "no tile holds that material combination "
+                       "(classification)")
 
 
-def _timelines(p: Params, machine: Machine, frame: FrameResult, cls, cul,
-               per_tile: list[tuple[str, int]]) -> None:
-    """The frame's CPU jobs from its counts, and its timeline with each kick."""
+def _per_tile(p: Params, cls, cul, lights) -> list[tuple[str, int]]:
+    """(light type, count) of every tile and type that gets lighting draws."""
+    if not lights:
+        return []
+    if p.lights == "every_tile":
+        lit_tiles = int((~cls.sky_tiles).sum()) if p.skip_sky_tiles else cls.tiles
+        return [(p.light_type, p.lights_per_tile)] * lit_tiles
+    kinds = np.array([lt["kind"] for lt in lights])
+    out = []
+    for t in range(cls.tiles):
+        for kind in shaders.LIGHT_TYPES:
+            n = int(cul.visible[t, kinds == kind].sum())
+            if n:
+                out.append((kind, n))
+    return out
+
+
+def _cpu_jobs(p: Params, machine: Machine, cls, cul, per_tile) -> tiled_cpu.CpuJobs:
+    """The two CPU jobs' clocks from the frame's counts (``tiled_cpu``)."""
     sky_free = int((~cls.sky_tiles).sum())
     consts = shaders.CONSTS_PER_LIGHT
     draws = [(n, lights_per_draw(machine, kind, p.specular, p.indexing), consts[kind]) for kind, n in per_tile]
     lights_consts = sum(consts[lt["kind"]] for lt in frame_lights(p))
-    jobs = tiled_cpu.cpu_jobs(machine, cls.tiles, sky_free, cls.tiles * cul.columns, draws,
+    return tiled_cpu.cpu_jobs(machine, cls.tiles, sky_free, cls.tiles * cul.columns, draws,
                               lights_consts, p.constants)
-    frame.timelines.update(tiled_cpu.frame_timelines(
-        machine, stage_clk(frame, "classification_ms"), stage_clk(frame, "cull_ms"),
-        stage_clk(frame, "lighting_ms"), cls.readback_bytes, cul.readback_bytes, jobs))
-    frame.notes["cpu_jobs"] = asdict(jobs)
 
 
 def metric(frame: FrameResult, name: str) -> float:

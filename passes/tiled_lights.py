@@ -103,11 +103,13 @@ def evaluate_tiles(inputs: Inputs, lights: list[dict], visible: np.ndarray, tile
     return hdr, draws
 
 
-def cost_tiles(machine: Machine, draws: list[TileDraw], level: str, specular: bool) -> list[PassCost]:
+def cost_tiles(machine: Machine, draws: list[TileDraw], level: str, specular: bool,
+               listener=None) -> list[PassCost]:
     """One pass per light type: its tile draws costed one by one and summed."""
     by_kind: dict[str, list[DrawCost]] = {}
+    kw = {} if listener is None else {"listener": listener}
     for d in draws:
-        by_kind.setdefault(d.kind, []).append(cost_draw(machine, d.run, level))
+        by_kind.setdefault(d.kind, []).append(cost_draw(machine, d.run, level, **kw))
     suffix = "_spec" if specular else ""
     return [PassCost(f"light_{kind}{suffix}",
                      (sum_costs(f"light_{kind}{suffix} x{len(costs)} draws", costs, machine, level),))

@@ -233,7 +233,7 @@ def test_all_sky_composite_is_left_out_entirely():
     frame, p = _frame("empty", **SMALL)
     comp = next(q for q in frame.passes if q.name == "composite")
     assert comp.total_clk == 0
-    lo = frame.left_out[0]
+    lo = next(x for x in frame.left_out if x.what.startswith("composite"))
     assert "Hi-stencil" in lo.what and lo.saved_ms > 0
 
 
@@ -451,7 +451,8 @@ def rows(main_rows):
 def test_ssao_rows_are_reported(rows):
     assert set(rows) == {r.id for r in ssao.ROWS} <= set(load_published())
     for rid in ("ao_total.ssao.x360.total_ms", "ao_total.ssao.ps3.total_ms"):
-        assert rows[rid].withheld and rows[rid].error_pct is None
+        assert not rows[rid].withheld and rows[rid].blind_prediction is not None  # released
+        assert rows[rid].error_pct is not None and rows[rid].blind_error_pct is not None
         assert math.isfinite(rows[rid].predicted) and rows[rid].predicted > 0
 
 

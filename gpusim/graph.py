@@ -1,0 +1,271 @@
+"""The frame graph: a technique's passes as nodes with the named resources each reads and writes.
+
+A technique declares its frame once, machine-independently: GPU passes (an evaluated draw, a draw
+split into screen tiles, or a technique's own costing), CPU read-backs of GPU results, CPU jobs,
+the resources between them (textures, render targets with format and size, CPU-side buffers), and
+the outputs the frame is asked for. From the declaration alone ``derive`` gives, for a machine:
+
+- the live nodes: those a requested output needs, following reads back to their writers; every
+  other node is left out, with the reason and (when costed) what leaving it out saved;
+- the resolves: a render target is copied out of EDRAM into a texture after the pass that wrote
+  it when a later live node samples or reads it back, or when it is a requested output of kind
+  ``texture``; a machine that renders into memory (RSX) resolves nothing;
+- the order and the dependencies (GPU stream order, read-backs kicked by the GPU, CPU jobs, fences)
+  the CPU/GPU timeline is built from (``gpusim.graph_timeline``).
+
+A read names the latest write of that resource declared before the reader (a later pass may write
+the same name again: a new version); a pass that writes a ``TARGET`` (blended or accumulated in
+place, like the tile lights into the HDR buffer) also reads the version before it; a resource
+nobody writes is an input of the frame.
+Costing a derived graph is ``gpusim.execute``'s job; this module computes no cost.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from gpusim.errors import GpusimError
+
+TEXTURE = "texture"  # a render target later sampled: resolved out of EDRAM
+TARGET = "target"    # a render target accumulated or blended in place (stays in EDRAM)
+CPU_BUFFER = "cpu"   # memory the CPU reads or writes (read-back results, light lists)
+RESOURCE_KINDS = (TEXTURE, TARGET, CPU_BUFFER)
+GPU, READBACK, CPU = "gpu", "readback", "cpu"
+UNNEEDED = "no requested output needs it"
+
+
+@dataclass(frozen=True)
+class Resource:
+    """A named resource: a render target's format and size (what its resolve copies), or a CPU
+    buffer's size in bytes (what its read-back moves)."""
+
+    name: str
+    kind: str = TEXTURE
+    format: object = None  # gpusim.shader.formats.Format of a render target
+    width: int = 0
+    height: int = 0
+    size_bytes: int = 0
+
+
+@dataclass(frozen=True)
+class Rejection:
+    """Pixels or tiles a pass does not shade although it could (Hi-stencil, tile classification):
+    ``mask`` is a per-pixel bool mask of what is shaded (a per-tile mask for a tiled pass). The
+    graph costs the pass both ways and records ``what`` as left out, with the difference."""
+
+    mask: np.ndarray
+    what: str
+    why: str
+
+
+@dataclass
+class Node:
+    """One pass of the frame. ``kind`` is ``gpu`` (costed on the GPU), ``readback`` (a copy of
+    GPU results to the CPU) or ``cpu`` (a CPU job of ``cpu_clk`` clocks).
+
+    A GPU node is one of: ``evaluated`` (a ``gpusim.pipeline.EvaluatedPass``), costed as one draw
+    or, with ``tile_px``, as one draw per screen tile; or ``cost`` (a callable
+    ``(machine, level, listener) -> list[PassCost]``) for a technique's own draw list, with
+    ``listing_runs`` naming the runs whose scheduled shaders are listed. ``stage`` groups
+    consecutive GPU nodes into one task of the timeline (the talk's DS, C, Light)."""
+
+    name: str
+    kind: str = GPU
+    reads: tuple[str, ...] = ()
+    writes: tuple[str, ...] = ()
+    evaluated: object = None
+    tile_px: int = 0
+    reject: Rejection | None = None
+    cost: Callable | None = None
+    listing_runs: dict = field(default_factory=dict)
+    cpu_clk: int = 0
+    stage: str = ""
+    why_unneeded: str = UNNEEDED
+    skip_why: str | None = None
+    left_out_as: str = ""
+    index: int = -1
+    targets: dict = field(default_factory=dict)  # written resource name -> its Resource (this version)
+
+    @property
+    def label(self) -> str:
+        return self.stage or self.name
+
+
+@dataclass(frozen=True)
+class Skip:
+    """Work the frame does not issue because the scene does not need it (no light of a type, a
+    permutation no tile uses, tiles no light reaches), declared by the technique with the reason
+    and, when it can be estimated, ``saved_clk(machine, level, listener) -> int``."""
+
+    what: str
+    why: str
+    saved_clk: Callable | None = None
+
+
+@dataclass(frozen=True)
+class Derived:
+    """What the graph derives for one machine: the live nodes in order, the left-out ones, and
+    per live node the written resources that are resolved after it."""
+
+    live: tuple[Node, ...]
+    culled: tuple[Node, ...]
+    resolves: dict[str, tuple[Resource, ...]]
+    writer_of: dict[tuple[str, str], str]  # (reader node, resource) -> writer node
+
+    def resolved_on_culled(self, node: Node, graph: "FrameGraph") -> tuple[Resource, ...]:
+        """The resolves a left-out node would have needed: each texture it writes."""
+        return tuple(r for r in node.targets.values() if r.kind == TEXTURE and r.format is not None)
+
+
+class FrameGraph:
+    """A technique's frame, declared: ``resource``, ``gpu``, ``readback``, ``cpu``, ``skip`` and
+    ``output``; ``derive(edram=...)`` gives the live nodes, what is left out and the resolves."""
+
+    def __init__(self, technique: str) -> None:
+        self.technique = technique
+        self.resources: dict[str, Resource] = {}
+        self.nodes: list[Node] = []
+        self.skips: list[Skip] = []
+        self.outputs: list[str] = []
+        self.why_no_output = UNNEEDED
+
+    # --- declaring -------------------------------------------------------------------------------
+
+    def resource(self, name: str, kind: str = TEXTURE, format=None, width: int = 0, height: int = 0,
+                 size_bytes: int = 0) -> Resource:
+        if kind not in RESOURCE_KINDS:
+            raise GpusimError(f"resource {name!r}: unknown kind {kind!r} (known: {', '.join(RESOURCE_KINDS)})")
+        old = self.resources.get(name)
+        res = Resource(name, kind, format, width, height, size_bytes)
+        if old is not None and old != res:
+            raise GpusimError(f"resource {name!r} declared twice with different formats or sizes")
+        self.resources[name] = res
+        return res
+
+    def _add(self, node: Node) -> Node:
+        if any(n.name == node.name for n in self.nodes):
+            raise GpusimError(f"{self.technique}: pass {node.name!r} declared twice")
+        node.index = len(self.nodes)
+        for r in node.reads + node.writes:
+            self.resources.setdefault(r, Resource(r, CPU_BUFFER if node.kind == CPU else TEXTURE))
+        self.nodes.append(node)
+        return node
+
+    def gpu(self, name: str, evaluated=None, reads=(), writes=None, *, tile_px: int = 0,
+            reject: Rejection | None = None, cost: Callable | None = None, listing_runs=None,
+            stage: str = "", why_unneeded: str = UNNEEDED, kinds: dict[str, str] | None = None,
+            skip_why: str | None = None, left_out_as: str = "") -> Node:
+        """A GPU pass. With ``evaluated``, its draw's render targets are declared as resources
+        (of the kind in ``kinds``, else of the kind the resource was declared with, else
+        ``TARGET`` for a blended target and ``TEXTURE`` for any other) and ``writes`` defaults to
+        their names.
+        ``skip_why``: the pass is not issued for this scene (it would shade nothing); it is left
+        out for that reason, its readers see no writer, and what it saved is its resolves.
+        ``left_out_as``: how the left-out record names the pass (default: its name)."""
+        versions = {}
+        if evaluated is not None:
+            targets = evaluated.run.draw.targets
+            for rt in targets:  # each write is a version: a later pass may write another size
+                known = self.resources.get(rt.name)
+                kind = (kinds or {}).get(rt.name) or (known.kind if known else
+                                                      TARGET if rt.blend != "none" else TEXTURE)
+                versions[rt.name] = Resource(rt.name, kind, rt.format, rt.width, rt.height)
+                self.resources[rt.name] = versions[rt.name]
+            writes = tuple(rt.name for rt in targets) if writes is None else tuple(writes)
+            runs = {name: evaluated.run} if listing_runs is None else listing_runs
+        else:
+            writes = tuple(writes or ())
+            runs = listing_runs or {}
+        if evaluated is None and cost is None and skip_why is None:
+            raise GpusimError(f"{self.technique}: pass {name!r} has neither a draw nor a cost")
+        node = Node(name, GPU, tuple(reads), writes, evaluated, tile_px, reject, cost, runs,
+                    stage=stage, why_unneeded=why_unneeded, skip_why=skip_why,
+                    left_out_as=left_out_as)
+        node = self._add(node)
+        node.targets = {w: versions.get(w, self.resources[w]) for w in writes}
+        return node
+
+    def readback(self, name: str, reads, writes, size_bytes: int) -> Node:
+        """A copy of GPU results (``reads``) into CPU memory (``writes``, ``size_bytes``)."""
+        for w in writes:
+            self.resource(w, CPU_BUFFER, size_bytes=size_bytes)
+        return self._add(Node(name, READBACK, tuple(reads), tuple(writes)))
+
+    def cpu(self, name: str, reads, writes, cpu_clk: int) -> Node:
+        """A CPU job of ``cpu_clk`` CPU clocks that starts when what it reads is ready."""
+        if int(cpu_clk) < 0:
+            raise GpusimError(f"{self.technique}: CPU job {name!r} has negative clocks {cpu_clk}")
+        for w in writes:
+            self.resource(w, CPU_BUFFER)
+        return self._add(Node(name, CPU, tuple(reads), tuple(writes), cpu_clk=int(cpu_clk)))
+
+    def skip(self, what: str, why: str, saved_clk: Callable | None = None) -> None:
+        self.skips.append(Skip(what, why, saved_clk))
+
+    def output(self, *names: str, why_none: str | None = None) -> None:
+        """The resources the frame is asked for; with none, ``why_none`` says why everything is
+        left out (an effect switched off)."""
+        for n in names:
+            if n not in self.resources:
+                raise GpusimError(f"{self.technique}: output {n!r} is no resource of the frame")
+        self.outputs.extend(names)
+        if why_none is not None:
+            self.why_no_output = why_none
+
+    # --- deriving --------------------------------------------------------------------------------
+
+    def writers(self) -> dict[tuple[str, str], str]:
+        """(reader, resource) -> the node that wrote the version the reader sees."""
+        latest: dict[str, str] = {}
+        out = {}
+        for n in self.nodes:
+            for r in n.reads:
+                if r in latest:
+                    out[(n.name, r)] = latest[r]
+            for w, res in n.targets.items():  # blending into a target reads what it holds
+                if res.kind == TARGET and w in latest:
+                    out[(n.name, w)] = latest[w]
+            if n.skip_why is None:
+                for w in n.writes:
+                    latest[w] = n.name
+        return out
+
+    def final_writers(self) -> dict[str, str]:
+        latest: dict[str, str] = {}
+        for n in self.nodes:
+            if n.skip_why is None:
+                for w in n.writes:
+                    latest[w] = n.name
+        return latest
+
+    def derive(self, edram: bool) -> Derived:
+        """Live nodes (what the outputs need), left-out nodes, and the resolves of each live node
+        on a machine with (``edram=True``) or without EDRAM."""
+        writer_of = self.writers()
+        final = self.final_writers()
+        by_name = {n.name: n for n in self.nodes}
+        need = [final[o] for o in self.outputs if o in final]
+        live: set[str] = set()
+        while need:
+            name = need.pop()
+            if name in live:
+                continue
+            live.add(name)
+            n = by_name[name]
+            need.extend(writer_of[(name, r)] for r in n.reads + tuple(n.targets) if (name, r) in writer_of)
+        resolves: dict[str, tuple[Resource, ...]] = {}
+        if edram:
+            sampled = {(writer_of[(n.name, r)], r) for n in self.nodes if n.name in live
+                       for r in n.reads if (n.name, r) in writer_of}
+            delivered = {(final[o], o) for o in self.outputs
+                         if o in final and self.resources[o].kind == TEXTURE}
+            for n in self.nodes:
+                if n.name in live and n.kind == GPU:
+                    res = tuple(r for w, r in n.targets.items()
+                                if (n.name, w) in sampled | delivered and r.format is not None)
+                    if res:
+                        resolves[n.name] = res
+        return Derived(tuple(n for n in self.nodes if n.name in live),
+                       tuple(n for n in self.nodes if n.name not in live), resolves, writer_of)

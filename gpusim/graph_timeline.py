@@ -1,0 +1,85 @@
+"""The CPU/GPU timeline of a costed frame graph, for every technique on every machine.
+
+Derived from the graph, not written per technique: consecutive live GPU nodes of one ``stage``
+are one task on the in-order command stream, as long as their costed clocks; a read-back of GPU
+results is a copy on the copy path, started by the GPU pass that wrote them, either through a
+MEMEXPORT token written as that pass's last work or a callback at its end (one timeline per way
+the machine has of kicking the CPU); a CPU job runs on any of the CPU's threads once what it
+reads is there (on the CPU's job threads: Xenon's hardware threads, Cell's SPEs); a GPU pass that reads what a CPU job wrote waits on that job's fence. A frame
+with no read-back has one timeline, ``stream``: its passes in order.
+"""
+from __future__ import annotations
+
+from gpusim.graph import CPU, GPU, READBACK
+from gpusim.timeline import Schedule, Timeline, machine_timeline
+
+STREAM = "stream"
+
+
+def kicks(machine) -> tuple[str, ...]:
+    """The ways ``machine``'s GPU can start a CPU job: a MEMEXPORT token (Xenos) and a callback."""
+    return tuple(machine.cpu_kicks)
+
+
+def _timeline(machine, graph, ex, kick: str | None) -> Timeline:
+    live = {n.name for n in ex.derived.live}
+    graph_nodes = [n for n in graph.nodes if n.name in live]
+    tl = machine_timeline(machine)
+    cpu_threads = machine.cpu.job_threads
+    task_of: dict[str, object] = {}  # node name -> timeline task
+    gpu_tasks: dict[str, object] = {}
+    stage_nodes: list[list] = []
+    for n in graph_nodes:  # consecutive GPU nodes of one stage form one task
+        if n.kind == GPU and n.name in ex.by_node:
+            if stage_nodes and stage_nodes[-1][0].kind == GPU and stage_nodes[-1][0].label == n.label:
+                stage_nodes[-1].append(n)
+                continue
+        stage_nodes.append([n])
+    writer = ex.derived.writer_of
+    for group in stage_nodes:
+        first = group[0]
+        if first.kind == GPU:
+            if first.name not in ex.by_node:
+                continue
+            after = []
+            for n in group:
+                for r in n.reads:
+                    w = writer.get((n.name, r))
+                    if w in task_of and task_of[w][1] == CPU:
+                        after.append(tl.fence(task_of[w][0]))
+            clk = sum(p.total_clk for n in group for p in ex.by_node[n.name])
+            kicks_cpu = any(_feeds_readback(n, graph_nodes, writer) for n in group)
+            task = tl.task(first.label, "gpu", max(clk, 1) if kicks_cpu else clk, after=after)
+            for n in group:
+                task_of[n.name] = (task, GPU)
+                gpu_tasks[n.name] = task
+        elif first.kind == READBACK:
+            srcs = {writer.get((first.name, r)) for r in first.reads} - {None}
+            after = []
+            for s in sorted(srcs):
+                if s not in gpu_tasks:
+                    continue
+                g = gpu_tasks[s]
+                dur_clk = g.duration_tick // tl.clocks.ticks_per_clk("gpu")
+                after.append(tl.memexport_token(g, dur_clk) if kick == "memexport" else tl.callback(g))
+            size = sum(graph.resources[w].size_bytes for w in first.writes)
+            task = tl.readback(first.name, size, after=after)
+            task_of[first.name] = (task, READBACK)
+        elif first.kind == CPU:
+            after = [task_of[w][0] for r in first.reads
+                     if (w := writer.get((first.name, r))) in task_of]
+            task = tl.task(first.name, cpu_threads, first.cpu_clk, after=after)
+            task_of[first.name] = (task, CPU)
+    return tl
+
+
+def _feeds_readback(node, nodes, writer) -> bool:
+    return any(n.kind == READBACK and writer.get((n.name, r)) == node.name for n in nodes for r in n.reads)
+
+
+def frame_timelines(graph, ex, machine) -> dict[str, Schedule]:
+    """One schedule per way of kicking the CPU jobs when the frame reads GPU results back, else
+    one (``stream``) of the GPU passes in order."""
+    if not any(n.kind == READBACK for n in ex.derived.live):
+        return {STREAM: _timeline(machine, graph, ex, None).run()}
+    return {k: _timeline(machine, graph, ex, k).run() for k in kicks(machine)}
