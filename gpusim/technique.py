@@ -20,8 +20,7 @@ and optionally
   bottleneck (default: the steps of the metric's kind);
 - ``REPORT_SECTION``: its section of the reproduction report, a callable
   ``section(out, data) -> list[str]`` or the name of one (``"pkg.mod"`` for its ``section``,
-  or ``"pkg.mod:function"``); without it the ``gpusim.report_sections`` entry point of the same
-  name is used, if any.
+  or ``"pkg.mod:function"``).
 
 The registry knows techniques by name through the entry-point group ``gpusim.techniques``
 (``name = "package.module"``): gpusim's own three are registered there by its pyproject.toml
@@ -54,7 +53,6 @@ if TYPE_CHECKING:
     from gpusim.machines import Machine
 
 GROUP = "gpusim.techniques"
-REPORT_GROUP = "gpusim.report_sections"
 FILE_PACKAGE = "gpusim_file_techniques"
 """Technique files are imported as ``gpusim_file_techniques.<file stem>`` (never under a bare
 name, which could shadow an installed module), so parameter errors name the file's stem."""
@@ -339,22 +337,13 @@ def _named_callable(spec: str, where: str) -> Callable:
 
 
 def report_section(tech: ModuleType) -> Callable | None:
-    """A technique's report section (``REPORT_SECTION``, else the ``gpusim.report_sections``
-    entry point of its name), or None when it has none."""
+    """A technique's report section (``REPORT_SECTION``), or None when it has none."""
     where = f"report section of {tech.NAME}"
     sec = getattr(tech, "REPORT_SECTION", None)
     if callable(sec):
         return sec
     if isinstance(sec, str):
         return _named_callable(sec, where)
-    for ep in importlib.metadata.entry_points(group=REPORT_GROUP):
-        if ep.name == tech.NAME:
-            try:
-                return ep.load()
-            except KeyboardInterrupt:
-                raise
-            except BaseException as exc:
-                raise _load_error(f"{where} (entry point {ep.value})", exc) from None
     return None
 
 

@@ -85,7 +85,8 @@ def write_run(frame: FrameResult, out: Path) -> None:
         for name, schedule in frame.timelines.items():
             stem = f"{frame.technique}_timeline_{name}"
             write_timeline_png(schedule, out / f"{stem}.png",
-                               title=f"{frame.technique} on {frame.machine.name}, CPU jobs kicked by {name}")
+                               title=f"{frame.technique} on {frame.machine.name}, "
+                               + ("GPU passes in order" if name == "stream" else f"CPU jobs kicked by {name}"))
             write_chrome_trace(schedule, out / f"{stem}.trace.json")
     config = {"technique": frame.technique, "params": frame.params, "level": frame.level,
               "machine": frame.machine.resolved()}

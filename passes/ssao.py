@@ -49,6 +49,7 @@ NORMAL_POWER = 32
 """Exponent of the normal-similarity weight ``sat(n_lo . n_hi) ** 32``: Shopf, "Mixed Resolution
 Rendering" (GDC 2009), after Sloan et al., "Image-Based Proxy Accumulation for Real-Time Soft
 Global Illumination" (Pacific Graphics 2007)."""
+REPORT_SECTION = "passes.ssao_report:section"  # its section of the reproduction report
 
 
 @dataclass(frozen=True)
@@ -231,11 +232,12 @@ def _bilateral_upsample(gb, p: Params, depth, lin_tex, ao_img, low_size) -> Eval
 
 
 def machine_layout(p: Params, machine: Machine) -> Params:
-    """``p`` with ``hbao_layout="auto"`` resolved for ``machine``: four directions per vec4 on
-    Xenos; one at a time on RSX, where the vec4 layout's live registers cut the quads in flight."""
+    """``p`` with ``hbao_layout="auto"`` resolved for ``machine``'s occupancy: four directions
+    per vec4 where a GPR pool holds whole vectors (Xenos); one at a time where every live
+    register cuts the fragments in flight (RSX), as the vec4 layout's registers would."""
     if p.hbao_layout != "auto":
         return p
-    return replace(p, hbao_layout="soa" if machine.gpu == "xenos" else "scalar")
+    return replace(p, hbao_layout="soa" if machine.occupancy == "gpr_pool" else "scalar")
 
 
 SKY_WHY = "sky only: rejected by Hi-stencil before shading"

@@ -28,6 +28,7 @@ NAME = "ssao_blur"
 VARIANTS = ("gauss9_point", "gauss9_bilinear_r8", "gauss9_bilinear_argb")
 SOURCES = ("ao", "noise")
 MAX_EDGE_PX = 4096
+REPORT_SECTION = "passes.ssao_blur_report:section"  # its section of the reproduction report
 
 
 @dataclass(frozen=True)

@@ -48,6 +48,7 @@ INDEXING = ("aL", "a0")
 LIGHT_SOURCES = ("culled", "every_tile")
 TILE_PX = 32
 EXPOSURE = 4.0  # for the tonemapped picture only (Reinhard, x / (1 + x))
+REPORT_SECTION = "passes.tiled_report:section"  # its section of the reproduction report
 
 
 @dataclass(frozen=True)

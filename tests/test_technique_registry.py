@@ -289,7 +289,7 @@ def test_the_built_ins_are_registered_through_the_entry_point_group():
             "tiled_deferred": "passes.tiled_deferred"}.items() <= eps.items()
     for name, mod in technique.all_techniques().items():
         assert mod.NAME == name and isinstance(mod, technique.Technique)
-        assert technique.report_section(mod) is not None  # gpusim.report_sections
+        assert technique.report_section(mod) is not None  # its REPORT_SECTION
 
 
 def test_passes_wrappers_are_the_registry():

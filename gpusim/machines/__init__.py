@@ -113,6 +113,12 @@ class Machine:
         return self.capability("coissue")
 
     @property
+    def occupancy(self) -> str:
+        """``"gpr_pool"`` (Xenos: resident vectors share a GPR pool) or ``"live_registers"`` (RSX:
+        fragments in flight fall with each live register)."""
+        return self.capability("occupancy")
+
+    @property
     def has_memexport(self) -> bool:
         """A shader can write memory mid-draw, so a MEMEXPORT token can kick a CPU job."""
         return bool(self.capability("memexport"))

@@ -131,6 +131,11 @@ CAPABILITIES: dict[str, CapabilitySpec] = {
         {"xenos": (True,), "rsx": (False,)},
         "whether a shader can write to memory mid-draw (MEMEXPORT), so a token can kick a CPU job "
         "before the draw ends"),
+    "occupancy": CapabilitySpec(
+        {"xenos": ("gpr_pool",), "rsx": ("live_registers",)},
+        "what limits the pixels in flight: 'gpr_pool' (whole vectors resident while the SIMD's "
+        "GPR pool holds their registers) or 'live_registers' (fragments in flight fall with every "
+        "live register past a few), so code for it keeps few values live at a time"),
     "cpu_kind": CapabilitySpec(
         {"xenos": ("xenon",), "rsx": ("cell",)},
         "the CPU: 'xenon' (in-order cores of hardware threads) or 'cell' (a PPE of hardware "
