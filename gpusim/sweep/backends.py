@@ -12,6 +12,7 @@ import json
 import multiprocessing
 import os
 import signal
+import sys
 import threading
 import time
 from collections.abc import Iterable, Iterator
@@ -39,9 +40,36 @@ def run_serial(tasks: Iterable) -> Iterator[dict]:
         yield run_point(point, machine)
 
 
-def _worker_init(sweep_pid: int) -> None:
+def stop_if_a_worker_is_starting() -> None:
+    """Exit quietly when called while this process is a pool worker still importing the sweep
+    process's main script (forkserver and spawn workers run it again, as ``__mp_main__``, before
+    their first task): that is a script calling ``run_sweep`` without the
+    ``if __name__ == "__main__":`` guard. Starting a pool there would fail with a traceback in
+    every worker; this worker stops instead, and the sweep process, whose workers never started,
+    says in one line what to do (``run_pool``). The test is multiprocessing's own for that case
+    (its ``_inheriting`` flag); without the flag the parent still gives its line."""
+    if getattr(multiprocessing.current_process(), "_inheriting", False):
+        raise SystemExit(1)
+
+
+def _cannot_start() -> GpusimError:
+    """The one line for a pool none of whose workers started (they died before their initializer):
+    with a main module that the workers import again, the usual cause is a sweep at its top level."""
+    main = sys.modules.get("__main__")
+    script = getattr(getattr(main, "__spec__", None), "name", None) or getattr(main, "__file__", None)
+    if script:
+        return GpusimError(
+            f"sweep workers could not start: each worker runs the calling script "
+            f"({os.path.basename(script)}) again as it starts, and the script started a sweep or "
+            "failed there; put the sweep under `if __name__ == \"__main__\":`")
+    return GpusimError("sweep workers could not start: each exited before running a point")
+
+
+def _worker_init(sweep_pid: int, started) -> None:
     """Workers leave Ctrl-C to the sweep process, which stops and saves what is done, and exit
-    when the sweep process is gone (a pool's workers otherwise outlive a killed parent)."""
+    when the sweep process is gone (a pool's workers otherwise outlive a killed parent).
+    ``started`` tells the sweep process that a worker got this far (see ``_cannot_start``)."""
+    started.set()
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
     def watch():
@@ -57,7 +85,16 @@ def _worker_init(sweep_pid: int) -> None:
     threading.Thread(target=watch, name="gpusim-sweep-parent-watch", daemon=True).start()
 
 
-def _pool(workers: int) -> ProcessPoolExecutor:
+def _pool(workers: int):
+    """A process pool and the event its workers set as they start.
+
+    Workers start by forkserver (spawn where there is none), never by fork, although fork alone
+    would not run the calling script again in each worker: by the time a sweep starts, its
+    process may hold threads (numba's parallel kernels, tqdm's monitor, a Dask client's loop,
+    the caller's own), and fork copies their locks in whatever state they are in, which can hang
+    a worker for good (Python 3.12 warns about it and 3.14 no longer forks by default). The
+    price is the re-run script, which ``stop_if_a_worker_is_starting`` and ``_cannot_start``
+    turn into one line."""
     methods = multiprocessing.get_all_start_methods()
     if "forkserver" in methods:  # safe with threads in the parent, and imports gpusim only once
         ctx = multiprocessing.get_context("forkserver")
@@ -66,18 +103,20 @@ def _pool(workers: int) -> ProcessPoolExecutor:
         ctx.set_forkserver_preload(["gpusim.sweep.run", *module_names()])
     else:
         ctx = multiprocessing.get_context("spawn")
+    started = ctx.Event()
     return ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init,
-                               initargs=(os.getpid(),))
+                               initargs=(os.getpid(), started)), started
 
 
 def run_pool(tasks: Iterable, workers: int) -> Iterator[dict]:
     """Rows from a pool of ``workers`` processes. A pool whose worker dies is rebuilt and the
-    unfinished points resubmitted (at most ``MAX_POOL_RESTARTS`` times)."""
+    unfinished points resubmitted (at most ``MAX_POOL_RESTARTS`` times); a pool none of whose
+    workers started is not: it is one line (``_cannot_start``)."""
     queue = iter(tasks)
     pending: dict = {}
     retry: list = []
     restarts = 0
-    pool = _pool(workers)
+    pool, started = _pool(workers)
     try:
         while True:
             broken = False
@@ -107,11 +146,13 @@ def run_pool(tasks: Iterable, workers: int) -> Iterator[dict]:
                 retry.extend(pending.values())
                 pending.clear()
                 pool.shutdown(wait=True, cancel_futures=True)
+                if not started.is_set():
+                    raise _cannot_start()
                 restarts += 1
                 if restarts > MAX_POOL_RESTARTS:
                     raise GpusimError(f"sweep workers died {restarts} times; {len(retry)} point(s) "
                                       "not run (rerun to resume)")
-                pool = _pool(workers)
+                pool, started = _pool(workers)
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
 

@@ -58,11 +58,16 @@ def run_sweep(spec: str | Path | dict | SweepSpec, out: str | Path | None = None
     ``workers``: local processes (default: the CPUs this process may use; 1 runs in-process).
     ``scheduler``: a Dask scheduler address (``tcp://host:8786``) to run on instead.
     ``df.attrs`` says how many points were already in ``out`` and how many ran now.
+
+    A script that runs a sweep on a pool must call this under ``if __name__ == "__main__":``:
+    each pool worker runs the script again as it starts. Without the guard the workers stop and
+    this raises one line saying so.
     """
     from tqdm import tqdm
 
     from gpusim.sweep import backends
 
+    backends.stop_if_a_worker_is_starting()  # an unguarded script, run again by a worker
     spec = spec if isinstance(spec, SweepSpec) else load_spec(spec)
     if workers is not None and workers < 1:
         raise GpusimError(f"--workers must be at least 1, got {workers}")
