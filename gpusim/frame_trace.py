@@ -12,66 +12,60 @@ end on one GPU process:
 - an instant event at the frame's end for each piece of work left out, with the ms it saved.
 
 Times are microseconds at the machine's clock; the exact clocks are in ``args``. A view only:
-nothing here computes a cost. The file is written to a temporary name and renamed into place.
+nothing here computes a cost. The events are built and written by ``gpusim.trace_json`` (strict
+JSON, written to a temporary name and renamed into place).
 """
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
-from gpusim.atomic import write_text
 from gpusim.frame import FrameResult
+from gpusim.trace_json import Trace
 
 PID = 1
 PASS_TID, STEP_TID = 1, 2
 
 
-def _meta(name: str, tid: int, args: dict) -> dict:
-    return {"ph": "M", "name": name, "pid": PID, "tid": tid, "ts": 0, "args": args}
-
-
-def _thread(tid: int, label: str) -> list[dict]:
-    return [_meta("thread_name", tid, {"name": label}), _meta("thread_sort_index", tid, {"sort_index": tid})]
+def _trace(frame: FrameResult) -> Trace:
+    """The frame's events, built with the shared trace-event writer."""
+    us_per_clk = 1e6 / frame.machine.clock_hz
+    units = list(dict.fromkeys(u for s in frame.steps for u, clk in s.busy_clk.items() if clk > 0))
+    unit_tid = {u: STEP_TID + 1 + k for k, u in enumerate(units)}
+    t = Trace(other={"technique": frame.technique, "machine": frame.machine.name,
+                     "level": frame.level, "total_ms": frame.total_ms,
+                     "total_clk": frame.total_clk, "clock_mhz": frame.machine.clock_hz / 1e6})
+    t.process(PID, f"GPU {frame.machine.name} ({frame.level})")
+    t.thread(PID, PASS_TID, "passes", sort_index=PASS_TID)
+    t.thread(PID, STEP_TID, "draws and resolves", sort_index=STEP_TID)
+    for u, tid in unit_tid.items():
+        t.thread(PID, tid, f"{u} busy", sort_index=tid)
+    clk = 0
+    for p in frame.passes:
+        t.slice(PID, PASS_TID, p.name, clk * us_per_clk, p.total_clk * us_per_clk, cat="pass",
+                args={"clk": p.total_clk, "ms": frame.pass_ms(p), "bottleneck": p.bottleneck})
+        for s in p.steps:
+            ts = clk * us_per_clk
+            t.slice(PID, STEP_TID, s.name, ts, s.total_clk * us_per_clk, cat=s.kind,
+                    args={"pass": p.name, "kind": s.kind, "bottleneck": s.bottleneck,
+                          "start_clk": clk, "total_clk": s.total_clk, "stall_clk": s.stall_clk,
+                          "pixels": s.pixels, "busy_clk": dict(s.busy_clk),
+                          "counts": dict(s.counts)})
+            for u, busy in s.busy_clk.items():
+                if busy > 0:
+                    t.slice(PID, unit_tid[u], s.name, ts, busy * us_per_clk, cat=f"busy.{u}",
+                            args={"busy_clk": busy, "share_of_step": busy / s.total_clk,
+                                  "bottleneck": u == s.bottleneck})
+            clk += s.total_clk
+    for lo in frame.left_out:
+        t.instant(PID, STEP_TID, f"left out: {lo.what}", clk * us_per_clk, scope="p",
+                  cat="left_out", args={"why": lo.why, "saved_ms": lo.saved_ms})
+    return t
 
 
 def frame_trace(frame: FrameResult) -> dict:
     """The frame as ``{"traceEvents": [...], "displayTimeUnit": "ns", "otherData": {...}}``."""
-    us_per_clk = 1e6 / frame.machine.clock_hz
-    units = list(dict.fromkeys(u for s in frame.steps for u, clk in s.busy_clk.items() if clk > 0))
-    unit_tid = {u: STEP_TID + 1 + k for k, u in enumerate(units)}
-    events = [_meta("process_name", 0, {"name": f"GPU {frame.machine.name} ({frame.level})"})]
-    events += _thread(PASS_TID, "passes") + _thread(STEP_TID, "draws and resolves")
-    for u, tid in unit_tid.items():
-        events += _thread(tid, f"{u} busy")
-    clk = 0
-    for p in frame.passes:
-        events.append({"ph": "X", "name": p.name, "cat": "pass", "pid": PID, "tid": PASS_TID,
-                       "ts": clk * us_per_clk, "dur": p.total_clk * us_per_clk,
-                       "args": {"clk": p.total_clk, "ms": frame.pass_ms(p), "bottleneck": p.bottleneck}})
-        for s in p.steps:
-            ts = clk * us_per_clk
-            events.append({"ph": "X", "name": s.name, "cat": s.kind, "pid": PID, "tid": STEP_TID,
-                           "ts": ts, "dur": s.total_clk * us_per_clk,
-                           "args": {"pass": p.name, "kind": s.kind, "bottleneck": s.bottleneck,
-                                    "start_clk": clk, "total_clk": s.total_clk, "stall_clk": s.stall_clk,
-                                    "pixels": s.pixels, "busy_clk": dict(s.busy_clk),
-                                    "counts": dict(s.counts)}})
-            for u, busy in s.busy_clk.items():
-                if busy > 0:
-                    events.append({"ph": "X", "name": s.name, "cat": f"busy.{u}", "pid": PID, "tid": unit_tid[u],
-                                   "ts": ts, "dur": busy * us_per_clk,
-                                   "args": {"busy_clk": busy, "share_of_step": busy / s.total_clk,
-                                            "bottleneck": u == s.bottleneck}})
-            clk += s.total_clk
-    for lo in frame.left_out:
-        events.append({"ph": "i", "s": "p", "name": f"left out: {lo.what}", "cat": "left_out",
-                       "pid": PID, "tid": STEP_TID, "ts": clk * us_per_clk,
-                       "args": {"why": lo.why, "saved_ms": lo.saved_ms}})
-    other = {"technique": frame.technique, "machine": frame.machine.name, "level": frame.level,
-             "total_ms": frame.total_ms, "total_clk": frame.total_clk,
-             "clock_mhz": frame.machine.clock_hz / 1e6}
-    return {"traceEvents": events, "displayTimeUnit": "ns", "otherData": other}
+    return _trace(frame).document()
 
 
 def write_frame_trace(frame: FrameResult, path: Path) -> None:
-    write_text(path, json.dumps(frame_trace(frame), allow_nan=False) + "\n")
+    _trace(frame).write(path)

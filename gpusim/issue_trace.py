@@ -10,14 +10,13 @@ resident vectors could not cover. RSX draws are not logged (their quads are cost
 from __future__ import annotations
 
 import contextlib
-import json
 from contextvars import ContextVar
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from gpusim.atomic import write_text
+from gpusim.trace_json import Trace
 from gpusim.units.issue import TICKS_PER_CLK
 
 MAX_EVENTS = 100_000
@@ -64,30 +63,30 @@ def record_issue(max_events: int = MAX_EVENTS):
         _ACTIVE.reset(token)
 
 
-def chrome_trace(rec: IssueRecorder) -> dict:
-    events = []
+def _trace(rec: IssueRecorder) -> Trace:
+    """The recorder's clauses as trace events (``gpusim.trace_json``): a process per draw, in
+    the order they were costed, a track per SIMD's ALU and one for the texture unit."""
+    t = Trace(other={"ticks_per_clk": TICKS_PER_CLK, "max_events": rec.max_events,
+                     "draws": [{"name": d.name, "clauses_logged": len(d.log),
+                                "clauses_run": d.clauses_run} for d in rec.draws]})
     for pid, d in enumerate(rec.draws, start=1):
         us_per_tick = 1e6 / (d.clock_hz * TICKS_PER_CLK)
-        events.append({"ph": "M", "name": "process_name", "pid": pid, "tid": 0, "ts": 0,
-                       "args": {"name": f"{d.name} ({d.machine}, cycle)"}})
-        events.append({"ph": "M", "name": "process_sort_index", "pid": pid, "tid": 0, "ts": 0,
-                       "args": {"sort_index": pid}})
+        t.process(pid, f"{d.name} ({d.machine}, cycle)", sort_index=pid)
         for unit in range(d.simds + 1):
-            label = "texture unit" if unit == d.simds else f"SIMD {unit} ALU"
-            events.append({"ph": "M", "name": "thread_name", "pid": pid, "tid": unit + 1, "ts": 0,
-                           "args": {"name": label}})
+            t.thread(pid, unit + 1, "texture unit" if unit == d.simds else f"SIMD {unit} ALU")
         for vector, unit, pos, start, end in d.log.tolist():
             fetch = d.is_fetch[pos]
-            events.append({"ph": "X", "name": f"{'fetch' if fetch else 'ALU'} clause {pos}",
-                           "cat": "fetch" if fetch else "alu", "pid": pid, "tid": unit + 1,
-                           "ts": start * us_per_tick, "dur": (end - start) * us_per_tick,
-                           "args": {"vector": vector, "position": pos, "start_tick": start,
-                                    "end_tick": end}})
-    other = {"ticks_per_clk": TICKS_PER_CLK, "max_events": rec.max_events,
-             "draws": [{"name": d.name, "clauses_logged": len(d.log), "clauses_run": d.clauses_run}
-                       for d in rec.draws]}
-    return {"traceEvents": events, "displayTimeUnit": "ns", "otherData": other}
+            t.slice(pid, unit + 1, f"{'fetch' if fetch else 'ALU'} clause {pos}",
+                    start * us_per_tick, (end - start) * us_per_tick,
+                    cat="fetch" if fetch else "alu",
+                    args={"vector": vector, "position": pos, "start_tick": start, "end_tick": end})
+    return t
+
+
+def chrome_trace(rec: IssueRecorder) -> dict:
+    """The clause log as a Chrome trace-event document (``{"traceEvents": [...], ...}``)."""
+    return _trace(rec).document()
 
 
 def write_issue_trace(rec: IssueRecorder, path: Path) -> None:
-    write_text(path, json.dumps(chrome_trace(rec), allow_nan=False) + "\n")
+    _trace(rec).write(path)

@@ -7,17 +7,18 @@ raised and a flow arrow from there to every task it starts. The PNG has one row 
 that ran something (GPU on top, CPU threads below), labelled boxes, a marker and an arrow for
 each MEMEXPORT token, callback and fence, and a time axis in ms.
 
-Nothing here computes a time; files are written to a temporary name and renamed into place.
+Nothing here computes a time; the trace is built and written by ``gpusim.trace_json``, and
+both files are written to a temporary name and renamed into place.
 (The tiled deferred demo's views are written by its technique: ``python -m passes.tiled_cpu
 --out DIR``.)
 """
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
-from gpusim.atomic import save_figure, write_text
+from gpusim.atomic import save_figure
 from gpusim.timeline import Schedule
+from gpusim.trace_json import Trace
 
 SIGNAL_LABELS = {"memexport": "MEMEXPORT", "callback": "callback", "fence": "fence"}
 SIGNAL_COLOURS = {"memexport": "tab:red", "callback": "tab:purple", "fence": "tab:gray"}
@@ -36,62 +37,52 @@ def _lanes(schedule: Schedule) -> tuple[dict[str, int], dict[str, int]]:
     return pids, {u.name: k + 1 for k, u in enumerate(schedule.resources)}
 
 
-def chrome_trace(schedule: Schedule) -> dict:
-    """The schedule as a Chrome trace-event document (``{"traceEvents": [...], ...}``)."""
+def _trace(schedule: Schedule) -> Trace:
+    """The schedule's events, built with the shared trace-event writer (``gpusim.trace_json``)."""
     pids, tids = _lanes(schedule)
     group_of = {u.name: u.group for u in schedule.resources}
-    meta = []
+    t = Trace(other={"base_hz": schedule.base_hz, "tick_ps": 1e12 / schedule.base_hz,
+                     "gpu_hz": schedule.clocks.gpu_hz, "cpu_hz": schedule.clocks.cpu_hz,
+                     "frame_tick": schedule.frame_tick, "frame_ms": schedule.frame_ms})
     for group, pid in pids.items():
-        meta.append({"ph": "M", "name": "process_name", "pid": pid, "tid": 0, "ts": 0,
-                     "args": {"name": group}})
-        meta.append({"ph": "M", "name": "process_sort_index", "pid": pid, "tid": 0, "ts": 0,
-                     "args": {"sort_index": pid}})
+        t.process(pid, group, sort_index=pid)
     for u in schedule.resources:
-        pid, tid = pids[u.group], tids[u.name]
-        meta.append({"ph": "M", "name": "thread_name", "pid": pid, "tid": tid, "ts": 0,
-                     "args": {"name": u.name}})
-        meta.append({"ph": "M", "name": "thread_sort_index", "pid": pid, "tid": tid, "ts": 0,
-                     "args": {"sort_index": tid}})
-    events = []
+        t.thread(pids[u.group], tids[u.name], u.name, sort_index=tids[u.name])
     for r in sorted(schedule.tasks, key=lambda r: (tids[r.resource], r.start_tick, r.end_tick)):
         ts = _us(schedule, r.start_tick)
-        events.append({
-            "ph": "X", "name": r.name, "cat": r.kind, "ts": ts,
-            "dur": _us(schedule, r.end_tick) - ts,
-            "pid": pids[group_of[r.resource]], "tid": tids[r.resource],
-            "args": {"kind": r.kind, "ready_tick": r.ready_tick, "start_tick": r.start_tick,
-                     "end_tick": r.end_tick, "start_gpu_clk": r.start_gpu_clk,
-                     "end_gpu_clk": r.end_gpu_clk, "duration_ms": r.end_ms - r.start_ms},
-        })
+        t.slice(pids[group_of[r.resource]], tids[r.resource], r.name, ts,
+                _us(schedule, r.end_tick) - ts, cat=r.kind,
+                args={"kind": r.kind, "ready_tick": r.ready_tick, "start_tick": r.start_tick,
+                      "end_tick": r.end_tick, "start_gpu_clk": r.start_gpu_clk,
+                      "end_gpu_clk": r.end_gpu_clk, "duration_ms": r.end_ms - r.start_ms})
     flow_id = 0
     for s in schedule.signals:
         src = schedule.task(s.source)
         pid, tid = pids[group_of[src.resource]], tids[src.resource]
         label = SIGNAL_LABELS.get(s.kind, s.kind)
-        events.append({"ph": "i", "s": "t", "name": f"{label} {s.source}", "cat": s.kind,
-                       "ts": _us(schedule, s.fire_tick), "pid": pid, "tid": tid,
-                       "args": {"fire_tick": s.fire_tick, "visible_tick": s.visible_tick,
-                                "consumers": list(s.consumers)}})
+        t.instant(pid, tid, f"{label} {s.source}", _us(schedule, s.fire_tick), scope="t",
+                  cat=s.kind, args={"fire_tick": s.fire_tick, "visible_tick": s.visible_tick,
+                                    "consumers": list(s.consumers)})
         # A flow start binds to the slice enclosing it: keep it inside the source task.
         out_tick = s.fire_tick if s.fire_tick < src.end_tick else max(src.start_tick,
                                                                        src.end_tick - 1)
         for c in s.consumers:
             dst = schedule.task(c)
             flow_id += 1
-            events.append({"ph": "s", "id": flow_id, "name": label, "cat": s.kind,
-                           "ts": _us(schedule, out_tick), "pid": pid, "tid": tid})
-            events.append({"ph": "f", "bp": "e", "id": flow_id, "name": label, "cat": s.kind,
-                           "ts": _us(schedule, dst.start_tick),
-                           "pid": pids[group_of[dst.resource]], "tid": tids[dst.resource]})
-    return {"traceEvents": meta + events, "displayTimeUnit": "ns",
-            "otherData": {"base_hz": schedule.base_hz, "tick_ps": 1e12 / schedule.base_hz,
-                          "gpu_hz": schedule.clocks.gpu_hz, "cpu_hz": schedule.clocks.cpu_hz,
-                          "frame_tick": schedule.frame_tick, "frame_ms": schedule.frame_ms}}
+            t.flow(flow_id, label, (pid, tid, _us(schedule, out_tick)),
+                   (pids[group_of[dst.resource]], tids[dst.resource], _us(schedule, dst.start_tick)),
+                   cat=s.kind)
+    return t
+
+
+def chrome_trace(schedule: Schedule) -> dict:
+    """The schedule as a Chrome trace-event document (``{"traceEvents": [...], ...}``)."""
+    return _trace(schedule).document()
 
 
 def write_chrome_trace(schedule: Schedule, path: Path) -> None:
-    text = json.dumps(chrome_trace(schedule), indent=1)
-    write_text(path, text)
+    """The trace file, indented one space per level (small enough to read by eye)."""
+    _trace(schedule).write(path, indent=1)
 
 
 def _pyplot():
