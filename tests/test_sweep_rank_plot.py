@@ -56,12 +56,13 @@ def test_crossings_are_the_published_rows_at_the_row_parameters(variants_x360):
 def test_rank_checks_per_table_with_at_least_two_rows(variants_x360):
     checks = {c.table: c for c in rank_checks(variants_x360)}
     assert set(checks) == {"ssao_blur.*.x360.shader_ms", "ssao_blur.*.x360.total_ms",
-                           "ssao_blur.*.x360.resolve_ms"}  # ps3 has one published row only
+                           "ssao_blur.*.x360.resolve_ms", "ssao_blur.*.ps3.total_ms"}
     total = checks["ssao_blur.*.x360.total_ms"]
-    assert total.row_ids == ("ssao_blur.gauss9_bilinear_r8.x360.total_ms",
-                             "ssao_blur.gauss9_point.x360.total_ms")
-    assert total.tau == kendall_tau(total.model, total.published)
-    assert math.isnan(checks["ssao_blur.*.x360.resolve_ms"].tau)  # the talk's resolves tie
+    assert total.row_ids == tuple(f"ssao_blur.{v}.x360.total_ms" for v in sorted(VARIANTS))
+    for c in checks.values():
+        assert c.tau == kendall_tau(c.model, c.published)
+    resolve = checks["ssao_blur.*.x360.resolve_ms"]
+    assert resolve.published[1] == resolve.published[2]  # point and R8 resolves tie in the talk
 
 
 def test_a_changed_machine_or_parameter_crosses_nothing():
