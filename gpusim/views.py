@@ -66,7 +66,8 @@ def frame_table(frame: FrameResult) -> str:
         lines.append(f"  left out: {lo.what} ({lo.why}), saved {lo.saved_ms:.4f} ms")
     for name, sched in frame.timelines.items():
         cpu = ", ".join(f"{t.name} {t.start_ms:.4f}-{t.end_ms:.4f}" for t in sched.tasks if t.kind == "cpu")
-        lines.append(f"  timeline ({name}): frame {sched.frame_ms:.4f} ms; CPU jobs (ms) {cpu}")
+        lines.append(f"  timeline ({name}): frame {sched.frame_ms:.4f} ms; "
+                     + (f"CPU jobs (ms) {cpu}" if cpu else f"{len(sched.tasks)} GPU tasks, no CPU job"))
     return "\n".join(lines)
 
 
