@@ -183,22 +183,76 @@ MEDIUM = ('technique = "ssao_blur"\nmachine = "x360"\nlevel = "analytic"\n[param
           'width = {start = 64, stop = 320, step = 64}\nheight = [60, 120, 180]\n')
 
 
+GATED_SWEEP = """
+import fcntl
+import sys
+
+from gpusim.sweep import backends
+from gpusim.sweep.run import run_point
+
+
+def gated(point, machine):
+    \"\"\"Points from {first} on wait, in their worker, until the test lets go of its lock.\"\"\"
+    if point.index >= {first}:
+        with open({gate!r}) as fh:
+            fcntl.flock(fh, fcntl.LOCK_SH)
+    return run_point(point, machine)
+
+
+if __name__ == "__main__":
+    from gpusim.cli import main
+
+    backends.run_point = gated
+    sys.exit(main(sys.argv[1:]))
+"""
+
+
+def _signal_taken(pid: int, signum: int, timeout_s: float = 60) -> None:
+    """Wait until ``signum`` sent to ``pid`` is no longer pending there: a thread of it took it."""
+    bit = 1 << (signum - 1)
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout_s:
+        status = dict(line.split(":", 1) for line in Path(f"/proc/{pid}/status").read_text().splitlines())
+        if not (int(status["ShdPnd"], 16) | int(status["SigPnd"], 16)) & bit:
+            return
+        time.sleep(0.001)
+    raise AssertionError(f"signal {signum} still pending in {pid}")
+
+
 def test_ctrl_c_saves_what_is_done_and_a_rerun_finishes(tmp_path):
+    """The interrupt lands at a known point: the first 3 points run, the others wait in their
+    workers on a lock the test holds, so exactly 3 rows are on disk when Ctrl-C comes; the lock
+    is let go once the sweep process has taken the signal (the points still running finish and
+    are dropped), and a rerun runs the 27 others."""
+    import fcntl
+
     spec = tmp_path / "m.toml"
     spec.write_text(MEDIUM)
     out = tmp_path / "m.csv"
-    cmd = CLI + ["sweep", str(spec), "--out", str(out), "--workers", "2", "--no-progress"]
-    proc = subprocess.Popen(cmd, cwd=tmp_path, env=ENV, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
-    _wait_rows(out, 3, proc)
-    proc.send_signal(signal.SIGINT)
+    gate = tmp_path / "gate.lock"
+    gate.write_text("")
+    (tmp_path / "gated_sweep.py").write_text(GATED_SWEEP.format(first=3, gate=str(gate)))
+    args = ["sweep", str(spec), "--out", str(out), "--workers", "2", "--no-progress"]
+    with open(gate) as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        proc = subprocess.Popen([sys.executable, "gated_sweep.py", *args], cwd=tmp_path, env=ENV,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            assert _wait_rows(out, 3, proc) == 3
+            proc.send_signal(signal.SIGINT)
+            _signal_taken(proc.pid, signal.SIGINT)
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
-    assert err.count("\n") == 1 and err.startswith("gpusim: interrupted:") and "resume" in err
+    assert err.count("\n") == 1 and err.startswith("gpusim: interrupted: 3 of 30 points saved")
+    assert "resume" in err
     saved = pd.read_csv(out)
-    assert 3 <= len(saved) < 30 and saved["key"].is_unique
-    done = subprocess.run(cmd, cwd=tmp_path, env=ENV, capture_output=True, text=True, timeout=120)
+    assert sorted(saved["point"]) == [0, 1, 2] and saved["key"].is_unique
+    done = subprocess.run(CLI + args, cwd=tmp_path, env=ENV, capture_output=True, text=True,
+                          timeout=120)
     assert done.returncode == 0, done.stderr
+    assert "30 points (27 run now, 3 already in" in done.stdout
     raw = pd.read_csv(out)
     assert len(raw) == 30 and raw["key"].is_unique and set(raw["status"]) == {"ok"}
 
