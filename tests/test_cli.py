@@ -227,8 +227,11 @@ def test_run_out_files(runs, work):
     assert not [n for n in names if ".tmp" in n], names  # no half-written file left behind
     pngs = sorted(n for n in names if n.endswith(".png"))
     assert "ssao_blur_input.png" in pngs and "ssao_blur_output.png" in pngs
-    for n in pngs:
+    images = [n for n in pngs if "_timeline_" not in n]  # what the passes computed, at frame size
+    for n in images:
         assert png_size(out / n) == (90, 40), n
+    assert "ssao_blur_timeline_stream.png" in pngs and "ssao_blur_timeline_stream.trace.json" in names
+    for n in pngs:
         assert (out / n).stat().st_size > 100
     draws = pd.read_csv(out / "draws.csv")
     steps = [s for p in doc["passes"] for s in p["steps"]]

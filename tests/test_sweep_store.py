@@ -283,7 +283,7 @@ def test_cli_prints_a_summary_and_the_ranking(tmp_path, capsys):
                  "--no-progress"]) == 0
     out = capsys.readouterr().out
     assert "3 points (3 run now, 0 already in" in out
-    assert "ssao_blur.*.x360.total_ms [analytic]: tau = +1.00 over 2 rows" in out
+    assert "ssao_blur.*.x360.total_ms [analytic]: tau = +1.00 over 3 rows" in out
     assert main(["sweep", str(spec), "--out", str(tmp_path / "v.csv"), "--no-progress"]) == 0
     assert "(0 run now, 3 already in" in capsys.readouterr().out
     assert main(["sweep", str(spec), "--workers", "0", "--out", str(tmp_path / "w.csv")]) == 2
