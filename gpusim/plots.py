@@ -19,9 +19,14 @@ def _pyplot():
 
 
 def rows_vs_published(by_level: dict[str, list[RowResult]], path: Path) -> None:
-    """One group of bars per row: the published figure (or range) and each level's prediction."""
+    """One group of bars per row: the published figure (or range) and each level's prediction.
+    A row without a prediction (no technique sets it up yet) has nothing to compare: it is
+    left out, at every level."""
     plt = _pyplot()
     levels = list(by_level)
+    shown = set.intersection(*({r.id for r in by_level[lv] if r.predicted is not None}
+                               for lv in levels))
+    by_level = {lv: [r for r in by_level[lv] if r.id in shown] for lv in levels}
     rows = by_level[levels[0]]
     n = len(rows)
     fig, ax = plt.subplots(figsize=(max(8, 0.9 * n), 4.8))

@@ -3,9 +3,16 @@
 Every number in it comes from records computed in this run: row results at each fidelity level
 (with each level's own run time), the fitted constants and their leave-one-out errors, the
 per-pass costs, the scheduled listings and the images the kernels computed.
+
+The rows and their frames are computed once, into a ``ReportData`` (``report_data``), and every
+part of the report reads them from there: the rows table, the withheld rows' breakdowns, the
+sensitivity table's baseline and each technique's section (``section(out, data)``). What still
+runs the model is a run the records do not hold: a constant scaled (sensitivity), a constant
+refitted (calibration, leave-one-out), a what-if or an alternative form in a technique's table.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -15,12 +22,16 @@ from tqdm import tqdm
 from gpusim import __version__
 from gpusim.atomic import save_figure, write_text
 from gpusim.calibrate import Fit, calibrate, leave_one_out
+from gpusim.frame import FrameResult
 from gpusim.levels import LEVELS, MAIN_LEVEL
 from gpusim.machines import load_machine
 from gpusim.machines.schema import SCHEMA
+from gpusim.params import make_params
 from gpusim.plots import rows_vs_published
 from gpusim.published import load_published
-from gpusim.reproduce import LevelRun, all_rows, run_row, timed_levels
+from gpusim.reproduce import (LevelRun, all_rows, not_set_up_rows, predict_rows, run_row,
+                              timed_levels)
+from gpusim.rows import RowResult
 from gpusim.views import _fmt_pub
 
 NOT_MODELLED = [
@@ -58,22 +69,130 @@ NOT_MODELLED = [
 ]
 
 
+RunKey = tuple[str, str, object]
+"""A technique run: (technique name, machine name, the technique's ``Params`` instance)."""
+
+
+@dataclass(frozen=True)
+class ReportData:
+    """The records the report reads, computed once per report.
+
+    - ``levels``: each costed fidelity level's rows and run time (``timed_levels``), the main
+      level always among them;
+    - ``not_set_up``: the published rows no technique sets up yet (``not_set_up_rows``);
+    - ``frames``: the main-level frame of every distinct run behind a covered row, keyed by
+      ``RunKey``: the row's own parameters and, for a ratio row, the run it is divided by (rows
+      that share parameters share one frame);
+    - ``row_runs``: row id -> the key of its own run, so ``row_frame(rid)`` is the frame whose
+      metric is the row's main-level prediction.
+
+    Sections look frames up by row id or by (technique, machine, parameters); a lookup of a run
+    that is not here raises ``KeyError`` rather than running it quietly. ``what_if`` is the one
+    method that runs the model: rows costed on a changed machine, which no record holds.
+    """
+
+    levels: dict[str, LevelRun]
+    not_set_up: list[RowResult]
+    frames: dict[RunKey, FrameResult]
+    row_runs: dict[str, RunKey]
+
+    @property
+    def rows(self) -> list[RowResult]:
+        """The main level's rows, in registry order."""
+        return self.levels[MAIN_LEVEL].rows
+
+    def row(self, rid: str, level: str = MAIN_LEVEL) -> RowResult | None:
+        """Row ``rid`` at ``level``; None when that level was not costed in this report."""
+        run = self.levels.get(level)
+        if run is None:
+            return None
+        for r in run.rows:
+            if r.id == rid:
+                return r
+        raise KeyError(f"{rid}: not a covered row")
+
+    def row_frame(self, rid: str) -> FrameResult:
+        """The main-level frame of row ``rid``'s own run."""
+        return self.frames[self.row_runs[rid]]
+
+    def find(self, tech, machine: str, params=None) -> FrameResult | None:
+        """The main-level frame of ``tech`` run with ``params`` (its ``Params`` or a dict of
+        overrides) on ``machine``, if a covered row (or the run a ratio row divides by) made
+        that run; else None."""
+        return self.frames.get(run_key(tech, machine, params))
+
+    def frame(self, tech, machine: str, params=None) -> FrameResult:
+        """As ``find``, for a run that must be here (one of the rows' runs)."""
+        key = run_key(tech, machine, params)
+        if key not in self.frames:
+            raise KeyError(f"{tech.NAME} on {machine} with {params or {}} is not the run of a "
+                           f"covered row: run it where it is needed")
+        return self.frames[key]
+
+    def what_if(self, ids: list[str], machine) -> dict[str, float]:
+        """Row id -> main-level prediction of the rows ``ids`` of ``machine``'s name, costed on
+        ``machine`` (a changed constant). This runs the model: a what-if is a run no record
+        holds. Sections call it here rather than importing the reproduction driver."""
+        return {r.id: r.predicted for r in
+                predict_rows(MAIN_LEVEL, machines={machine.name: machine}, ids=list(ids))}
+
+
+def run_key(tech, machine: str, params=None) -> RunKey:
+    """The key of a run. ``params`` is the technique's ``Params`` or a dict of overrides (made
+    into one), so that ``{}`` and the defaults spelled out are the same run."""
+    if not isinstance(params, tech.Params):
+        params = make_params(tech.Params, params or {})
+    return tech.NAME, machine, params
+
+
+def main_frames() -> tuple[dict[RunKey, FrameResult], dict[str, RunKey]]:
+    """The main-level frame of every distinct run behind the covered rows (each row's run and,
+    for a ratio row, the run it divides by; the calls ``run_row`` makes), each run once."""
+    machines: dict = {}
+    frames: dict[RunKey, FrameResult] = {}
+    row_runs: dict[str, RunKey] = {}
+    for rid, (tech, row) in all_rows().items():
+        if row.machine not in machines:
+            machines[row.machine] = load_machine(row.machine)
+        runs = [row.params] + ([{**row.params, **row.against}] if row.against else [])
+        for params in runs:
+            key = run_key(tech, row.machine, params)
+            if key not in frames:
+                frames[key] = tech.run(key[2], machines[row.machine], MAIN_LEVEL)
+        row_runs[rid] = run_key(tech, row.machine, row.params)
+    return frames, row_runs
+
+
+def report_data(levels: list[str]) -> ReportData:
+    """Cost and time ``levels`` (the main one added if missing) and collect the main-level
+    frames and the rows not set up: everything the report reads, computed once."""
+    if MAIN_LEVEL not in levels:
+        levels = [lv for lv in LEVELS if lv in levels or lv == MAIN_LEVEL]
+    by_level = timed_levels(levels)
+    frames, row_runs = main_frames()
+    return ReportData(by_level, not_set_up_rows(MAIN_LEVEL), frames, row_runs)
+
+
 def _err(e: float | None) -> str:
     return "-" if e is None else f"{e:+.1f}%"
 
 
-def sensitivity(keys: list[tuple[str, str]], factors=(0.5, 2.0), level: str = MAIN_LEVEL) -> list[dict]:
+def sensitivity(keys: list[tuple[str, str]], factors=(0.5, 2.0), level: str = MAIN_LEVEL,
+                base: dict[str, float] | None = None) -> list[dict]:
     """For each model-choice constant: the largest change in any of its machine's rows at
-    ``level`` when it is scaled (``cycle`` for a constant only that level reads)."""
+    ``level`` when it is scaled (``cycle`` for a constant only that level reads).
+
+    ``base`` (row id -> prediction at ``level``, as ``predict_rows`` gives it) is the baseline
+    when the caller has it; without it the baseline is costed here. The scaled machines are
+    runs no record holds, so they are always costed."""
     rows = all_rows()
-    base: dict[str, dict[str, float]] = {}
+    base = dict(base or {})
     out = []
     for machine_name, key in keys:
         m = load_machine(machine_name)
         mine = {rid: tr for rid, tr in rows.items() if tr[1].machine == machine_name}
-        if machine_name not in base:
-            base[machine_name] = {rid: run_row(tech, row, m, level)[0]
-                                  for rid, (tech, row) in mine.items()}
+        base.update({rid: run_row(tech, row, m, level)[0]
+                     for rid, (tech, row) in mine.items() if rid not in base})
         spec = SCHEMA[key]
         worst = 0.0
         for f in factors:
@@ -81,17 +200,15 @@ def sensitivity(keys: list[tuple[str, str]], factors=(0.5, 2.0), level: str = MA
             mm = m.with_values({key: v}, "sensitivity")
             for rid, (tech, row) in mine.items():
                 pred, _ = run_row(tech, row, mm, level)
-                if base[machine_name][rid]:
-                    worst = max(worst, abs(pred / base[machine_name][rid] - 1) * 100)
+                if base[rid]:
+                    worst = max(worst, abs(pred / base[rid] - 1) * 100)
         out.append({"machine": machine_name, "constant": key, "value": m[key],
                     "unit": m.constants[key].unit, "max_row_change_pct": worst, "level": level})
     return out
 
 
-def _breakdown(tech, row, machine_name: str) -> str:
-    _, frame = run_row(tech, row, load_machine(machine_name), MAIN_LEVEL)
-    parts = [f"{s.name} {s.ms:.4f} ms ({s.bottleneck})" for s in frame.steps]
-    return "; ".join(parts)
+def _breakdown(frame: FrameResult) -> str:
+    return "; ".join(f"{s.name} {s.ms:.4f} ms ({s.bottleneck})" for s in frame.steps)
 
 
 def levels_table(runs: list[LevelRun]) -> list[str]:
@@ -135,23 +252,51 @@ def work_precision_plot(runs: list[LevelRun], path: Path) -> None:
     save_figure(fig, path, dpi=110)
 
 
+def rows_table(data: ReportData, loo: dict[str, float]) -> tuple[list[str], list[dict]]:
+    """The "Every row" table (markdown lines) and the CSV's rows: each covered row at every
+    level, its error at the main level, a released row's blind prediction and blind error beside
+    them, the leave-one-out error and the bottleneck; then the rows no technique sets up yet."""
+    published = load_published()
+    levels = list(data.levels)
+    md = ["| row id | published | " + " | ".join(f"{lv}" for lv in levels) +
+          f" | error ({MAIN_LEVEL}) | blind prediction | blind error | LOO error | bottleneck |",
+          "|---|---|" + "---|" * len(levels) + "---|---|---|---|---|"]
+    preds = {lv: {r.id: r for r in run.rows} for lv, run in data.levels.items()}
+    csv_rows = []
+    for r in data.rows:
+        pub = published.get(r.id)
+        loo_err = pub.error_pct(loo[r.id]) if r.id in loo else None
+        cells = " | ".join(f"{preds[lv][r.id].predicted:.4f}" for lv in levels)
+        blind = (f"{r.blind_prediction:.4f} | {_err(r.blind_error_pct)}" if r.released else "- | -")
+        md.append(f"| `{r.id}` | {_fmt_pub(r.published)} | {cells} | {_err(r.error_pct)} | "
+                  f"{blind} | {_err(loo_err)} | {r.bottleneck} |")
+        for lv in levels:
+            x = preds[lv][r.id]
+            csv_rows.append({**x.to_json(), "published": _fmt_pub(x.published),
+                             "loo_error_pct": loo_err if lv == MAIN_LEVEL else None})
+    for r in data.not_set_up:
+        blind = (f"{r.blind_prediction:.4f} | {_err(r.blind_error_pct)}" if r.released else "- | -")
+        md.append(f"| `{r.id}` | {_fmt_pub(r.published)} | " + " | ".join("not set up" for _ in levels)
+                  + f" | - | {blind} | - | - |")
+    return md, csv_rows
+
+
 def write_report(out: Path, progress: bool = True,
                  levels: list[str] | None = None) -> dict[str, LevelRun]:
     """The report; ``levels`` (default: every level, always with the main one) are costed and
-    timed in this one run, and returned."""
+    timed in this one run, and returned. The rows and frames are computed once
+    (``report_data``) and every table and technique section reads them."""
     published = load_published()
-    levels = list(levels or LEVELS)
-    if MAIN_LEVEL not in levels:
-        levels = [lv for lv in LEVELS if lv in levels or lv == MAIN_LEVEL]
     steps = tqdm(total=5, desc="reproduce", disable=not progress, unit="stage", leave=False)
-    by_level = timed_levels(levels)
+    data = report_data(list(levels or LEVELS))
+    levels = list(data.levels)
+    by_level = data.levels
     steps.update()
     fits: list[Fit] = calibrate(MAIN_LEVEL)
     steps.update()
     loo = leave_one_out(MAIN_LEVEL)
     steps.update()
-    main_rows = by_level[MAIN_LEVEL].rows
-    rows_spec = all_rows()
+    main_rows = data.rows
 
     md = [f"# gpusim reproduction report (gpusim {__version__})", "",
           "Written by `gpusim reproduce --out reports`. Published figures: `reports/published.toml` "
@@ -170,25 +315,13 @@ def write_report(out: Path, progress: bool = True,
     rows_vs_published({lv: r.rows for lv, r in by_level.items()}, out / "reproduction.png")
     md += ["![predicted against published](reproduction.png)", ""]
 
+    table, csv_rows = rows_table(data, loo)
     md += ["## Every row", "",
-           "Error: relative to the published number (0 inside a published range). LOO: the error "
-           "when every fitted constant that trained on the row is refitted without it.", "",
-           "| row id | published | " + " | ".join(f"{lv}" for lv in levels) +
-           f" | error ({MAIN_LEVEL}) | LOO error | bottleneck |",
-           "|---|---|" + "---|" * len(levels) + "---|---|---|"]
-    preds = {lv: {r.id: r for r in by_level[lv].rows} for lv in levels}
-    csv_rows = []
-    for r in main_rows:
-        pub = published.get(r.id)
-        loo_err = pub.error_pct(loo[r.id]) if r.id in loo else None
-        cells = " | ".join(f"{preds[lv][r.id].predicted:.4f}" for lv in levels)
-        md.append(f"| `{r.id}` | {_fmt_pub(r.published)} | {cells} | {_err(r.error_pct)} | "
-                  f"{_err(loo_err)} | {r.bottleneck} |")
-        for lv in levels:
-            x = preds[lv][r.id]
-            csv_rows.append({**x.to_json(), "published": _fmt_pub(x.published),
-                             "loo_error_pct": loo_err if lv == MAIN_LEVEL else None})
-    md.append("")
+           "Error: relative to the published number (0 inside a published range). Blind "
+           "prediction and blind error: for a row whose figure was withheld when it was predicted "
+           "and released since, the prediction made before the release and its error. LOO: the "
+           "error when every fitted constant that trained on the row is refitted without it. "
+           "A row no technique sets up yet is listed as not set up.", ""] + table + [""]
 
     n_fitted = len(fits)
     in_sample = [abs(r.error_pct) for r in main_rows if r.error_pct is not None]
@@ -211,15 +344,19 @@ def write_report(out: Path, progress: bool = True,
            "| row id | predicted | breakdown |", "|---|---|---|"]
     for r in main_rows:
         if r.withheld:
-            tech, row = rows_spec[r.id]
-            md.append(f"| `{r.id}` | {r.predicted:.4f} | {_breakdown(tech, row, row.machine)} |")
+            md.append(f"| `{r.id}` | {r.predicted:.4f} | {_breakdown(data.row_frame(r.id))} |")
     md.append("")
     steps.update()
 
+    def baseline(level: str) -> dict[str, float] | None:
+        return None if level not in by_level else {r.id: r.predicted for r in by_level[level].rows}
+
     sens = sensitivity([("x360", "tex_latency_clk"), ("x360", "tex_lines_per_clk"),
                         ("x360", "tex_line_bytes"), ("x360", "max_vectors_per_simd"),
-                        ("ps3", "tex_lines_per_clk"), ("ps3", "regs_full_occupancy")])
-    sens += sensitivity([("ps3", "quads_in_flight_per_latency_clk")], level="cycle")
+                        ("ps3", "tex_lines_per_clk"), ("ps3", "regs_full_occupancy")],
+                       base=baseline(MAIN_LEVEL))
+    sens += sensitivity([("ps3", "quads_in_flight_per_latency_clk")], level="cycle",
+                        base=baseline("cycle"))
     md += ["## Sensitivity of model choices", "",
            "Constants tagged [D] (not public). Each is halved and doubled; the column is the "
            "largest change it causes in any of its machine's rows, at the main level, or at "
@@ -233,7 +370,7 @@ def write_report(out: Path, progress: bool = True,
 
     from gpusim.technique import report_sections  # each registered technique's section
 
-    md += report_sections(out)
+    md += report_sections(out, data)
     md += ["## What is not modelled", ""] + [f"- {t}" for t in NOT_MODELLED] + [""]
     steps.update()
     steps.close()

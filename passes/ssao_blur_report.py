@@ -1,23 +1,24 @@
 """The report's ``ssao_blur`` section: each blur variant's output picture, its costs on both
-machines and its scheduled listings (``gpusim reproduce --out``)."""
+machines and its scheduled listings (``gpusim reproduce --out``).
+
+Every figure is read from the report's records (``gpusim.report.ReportData``): each variant on
+each machine is the run of its published rows, so this section runs nothing itself."""
 from __future__ import annotations
 
 from pathlib import Path
 
-from gpusim.levels import MAIN_LEVEL
-from gpusim.machines import load_machine
 from gpusim.views import write_png
 
 
-def section(out: Path) -> list[str]:
-    from gpusim.params import make_params
+def section(out: Path, data) -> list[str]:
+    """The section's Markdown lines; its pictures are written into ``out``."""
     from passes import ssao_blur
 
     md = ["## ssao_blur: what the kernels compute and how they are scheduled", ""]
     first = True
     for v in ssao_blur.VARIANTS:
-        p = make_params(ssao_blur.Params, {"variant": v})
-        images, _ = ssao_blur.evaluate(p)
+        frames = {m: data.frame(ssao_blur, m, {"variant": v}) for m in ("x360", "ps3")}
+        images = frames["x360"].images
         if first:
             write_png(out / "ssao_blur_input.png", images["input"])
             md += ["Input (synthetic raw SSAO buffer, 640x360, R8, with the 4x4 noise pattern):", "",
@@ -25,8 +26,7 @@ def section(out: Path) -> list[str]:
             first = False
         write_png(out / f"ssao_blur_{v}.png", images["output"])
         md += [f"### `{v}`", "", f"![{v}](ssao_blur_{v}.png)", ""]
-        for mname in ("x360", "ps3"):
-            frame = ssao_blur.run(p, load_machine(mname), MAIN_LEVEL)
+        for mname, frame in frames.items():
             md += [f"{mname}: {frame.total_ms:.4f} ms: " + "; ".join(
                 f"{s.name} {s.ms:.4f} ms ({s.bottleneck}; " +
                 ", ".join(f"{k} {c}" for k, c in s.busy_clk.items()) + ")" for s in frame.steps), ""]

@@ -1,9 +1,17 @@
 """The report's ``ssao`` section: settings and why, the rasterizer against its references, the
 per-scene pictures and pass breakdown, HBAO and the bilateral upsample, and the stability study
-(``gpusim reproduce --out``)."""
+(``gpusim reproduce --out``).
+
+Figures of the published rows' runs are read from the report's records
+(``gpusim.report.ReportData``): the boxes scene on both machines, the HBAO run the SSAO/HBAO
+ratio divides by, the bilateral upsample row's frame and its ``cycle`` figure. The section runs
+the model only for what no row runs: the other scenes, the HBAO variants and ps3's HBAO, the
+other bilateral forms and the depth-weighted upsample charged as a full-resolution blur.
+"""
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -11,12 +19,18 @@ from gpusim.levels import MAIN_LEVEL
 from gpusim.machines import load_machine
 from gpusim.views import small_image, write_png
 
+if TYPE_CHECKING:
+    from gpusim.report import ReportData
+
+BILATERAL_ROW = "bilateral_upsample.ao.x360.total_ms"
+
 
 def breakdown_line(frame) -> str:
     return "; ".join(f"{p.name} {frame.pass_ms(p):.3f}" for p in frame.passes)
 
 
-def section(out: Path) -> list[str]:
+def section(out: Path, data: ReportData) -> list[str]:
+    """The section's Markdown lines; its pictures are written into ``out``."""
     from dataclasses import fields
 
     from gpusim.params import make_params
@@ -52,7 +66,8 @@ def section(out: Path) -> list[str]:
     pics = []
     for name in ("boxes", "corridor", "foliage"):
         p = make_params(ssao.Params, {"scene": name})
-        fx, fp = ssao.run(p, x360, MAIN_LEVEL), ssao.run(p, ps3, MAIN_LEVEL)
+        fx, fp = (data.find(ssao, m.name, p) or ssao.run(p, m, MAIN_LEVEL)
+                  for m in (x360, ps3))  # boxes: the rows' frames; the other scenes run here
         saved = next((lo.saved_ms for lo in fx.left_out if "Hi-stencil" in lo.what), 0.0)
         md.append(f"| {name} | {fx.total_ms:.3f} | {breakdown_line(fx)} | {fp.total_ms:.3f} | "
                   f"{breakdown_line(fp)} | {saved:.3f} |")
@@ -66,7 +81,7 @@ def section(out: Path) -> list[str]:
             f"![{k}](ssao_{name}_{k}.png)" for k in ("depth", "normals", "ao_raw", "ao", "composite")) + " |")
     md += ["", "| scene | linear depth | normals | raw AO (640x360) | blurred AO | composite |",
            "|---|---|---|---|---|---|"] + pics + [""]
-    md += _ssao_comparisons(x360)
+    md += _ssao_comparisons(x360, data)
     md += _stability_section(out)
     return md
 
@@ -173,7 +188,10 @@ def _stability_verdict(df) -> str:
             "non-sky pixels on average over the scenes).")
 
 
-def _ssao_comparisons(x360) -> list[str]:
+def _ssao_comparisons(x360, data: ReportData) -> list[str]:
+    """HBAO against SSAO by variant, and the bilateral upsample. The SSAO pipelines and the
+    row's HBAO on x360 are the rows' runs (read); the other HBAO variants, ps3's HBAO and the
+    depth-weighted upsample are costed here."""
     from dataclasses import replace
 
     from gpusim.params import make_params
@@ -181,7 +199,7 @@ def _ssao_comparisons(x360) -> list[str]:
 
     ps3 = load_machine("ps3")
     base = make_params(ssao.Params, {"scene": "boxes"})
-    ss = {m.name: ssao.run(base, m, MAIN_LEVEL).total_ms for m in (x360, ps3)}
+    ss = {m.name: data.frame(ssao, m.name, base).total_ms for m in (x360, ps3)}
     md = ["### HBAO and the bilateral upsample (boxes scene)", "",
           "| HBAO variant | x360 AO pipeline ms | x360 ratio SSAO / it | ps3 AO pipeline ms | "
           "ps3 ratio |", "|---|---|---|---|---|"]
@@ -197,7 +215,8 @@ def _ssao_comparisons(x360) -> list[str]:
     regs = {}
     for label, change in variants:
         p = replace(base, method="hbao", **change)
-        fx, fp = ssao.run(p, x360, MAIN_LEVEL), ssao.run(p, ps3, MAIN_LEVEL)
+        fx = data.find(ssao, "x360", p) or ssao.run(p, x360, MAIN_LEVEL)  # the row's is read
+        fp = ssao.run(p, ps3, MAIN_LEVEL)
         md.append(f"| {label} | {fx.total_ms:.3f} | {ss['x360'] / fx.total_ms:.3f} | "
                   f"{fp.total_ms:.3f} | {ss['ps3'] / fp.total_ms:.3f} |")
         if not change:
@@ -235,11 +254,8 @@ def _ssao_comparisons(x360) -> list[str]:
            f"of the boxes frame's AO buffer, {100 * sky:.1f}% are all sky; were their whole HBAO "
            f"pass skipped, the row's ratio would be {skipped:.3f}. The talk's 1/3 may also have "
            "been measured on the PC it ships HBAO for.", ""]
-    md += _bilateral_section(base, x360)
+    md += _bilateral_section(base, x360, data)
     return md
-
-
-BILATERAL_ROW = "bilateral_upsample.ao.x360.total_ms"
 
 
 def _form_names(forms) -> str:
@@ -249,9 +265,11 @@ def _form_names(forms) -> str:
                      for w, n, hs in forms) or "none"
 
 
-def _bilateral_section(base, x360) -> list[str]:
+def _bilateral_section(base, x360, data: ReportData) -> list[str]:
     """The bilateral upsample's cost and error by weights, support and Hi-stencil, and what the
-    row's form was chosen for."""
+    row's form was chosen for. The row's form and its ``cycle`` figure are read from the
+    records (the ``cycle`` one costed here only when the report did not cost that level); the
+    other forms of the table are costed here."""
     from dataclasses import replace
 
     from gpusim.published import load_published
@@ -270,7 +288,8 @@ def _bilateral_section(base, x360) -> list[str]:
             for hs in (False, True):
                 p = replace(row, bilateral_weights=weights, bilateral_support=support,
                             bilateral_hi_stencil=hs)
-                ms = ssao.metric(ssao.run(p, x360, MAIN_LEVEL), "bilateral_ms")
+                f = data.find(ssao, "x360", p) or ssao.run(p, x360, MAIN_LEVEL)
+                ms = ssao.metric(f, "bilateral_ms")
                 forms[(weights, support, hs)] = ms
                 cells += [f"{ms:.3f}", f"{pub.error_pct(ms):+.1f}%"]
             label = ("depth and normal" if weights == "depth_normal" else "depth") + f", {support}"
@@ -282,8 +301,10 @@ def _bilateral_section(base, x360) -> list[str]:
     depth_ms = forms[("depth", row.bilateral_support, False)]
     inside = [k for k, ms in forms.items() if lo <= ms <= hi]
     hs_ms = forms[(row.bilateral_weights, row.bilateral_support, True)]
-    row_frame = ssao.run(row, x360, MAIN_LEVEL)
-    cycle_ms = ssao.metric(ssao.run(row, x360, "cycle"), "bilateral_ms")
+    row_frame = data.row_frame(BILATERAL_ROW)
+    at_cycle = data.row(BILATERAL_ROW, "cycle")
+    cycle_ms = (at_cycle.predicted if at_cycle is not None
+                else ssao.metric(ssao.run(row, x360, "cycle"), "bilateral_ms"))
     busy = next(st for st in row_frame.steps if st.name == "bilateral_upsample").busy_clk
     md += ["", f"Published: {lo:.1f}-{hi:.1f} ms (\"usually\"). The row, {row_ms:.3f} ms "
            f"({pub.error_pct(row_ms):+.1f}%), is bilateral upsampling as Shopf presents it: "

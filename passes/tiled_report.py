@@ -1,15 +1,28 @@
 """The report's ``tiled_deferred`` section: the merged-draw and cycle-level comparison, the DS/C
 steps, the light shaders' counts, the waterfall, the frame's timeline, the pictures and the
-listings (``gpusim reproduce --out``)."""
+listings (``gpusim reproduce --out``).
+
+Figures of the published rows' runs are read from the report's records
+(``gpusim.report.ReportData``): the every-tile frame (DS, C, the point light, the timelines and
+pictures), the other light types' rows, the a0 run the waterfall row divides by, the rows'
+predictions and the point row at ``cycle``. The section runs the model only for what no row
+runs: the merged full-screen draw (a what-if of the costing), the light types and waterfall
+forms no row covers (line + spec, a0 with specular, constants copied), the texture-bandwidth
+what-ifs that would close the DS gap, and the G-buffer resolves DS does not pay.
+"""
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from gpusim.draw import cost_resolve
 from gpusim.levels import MAIN_LEVEL
 from gpusim.machines import load_machine
 from gpusim.shader.formats import get_format
 from gpusim.views import small_image, write_png
+
+if TYPE_CHECKING:
+    from gpusim.report import ReportData
 
 
 def _between(published: float, merged: float, serial: float) -> str:
@@ -20,65 +33,68 @@ def _between(published: float, merged: float, serial: float) -> str:
 
 DS_ROW = "tiled_lighting.classification.x360.total_ms"
 HBAO_ROW = "ssao_vs_hbao.ssao.x360.time_ratio"
+POINT_ROW = "tiled_lighting.point.x360.total_ms"
 TEX_CAP = "tex_client_cap_gbps"
 
 
-def _row_at(rid: str, machine, values: dict) -> float:
-    from gpusim.reproduce import predict_rows
+def _row_at(data: ReportData, rid: str, machine, values: dict) -> float:
+    """Row ``rid``'s main-level prediction with ``values`` set on ``machine``: read from the
+    records when nothing is changed, else a what-if costed here."""
+    if not values:
+        return data.row(rid).predicted
+    return data.what_if([rid], machine.with_values(values, "what-if"))[rid]
 
-    return predict_rows(machines={"x360": machine.with_values(values, "what-if")}, ids=[rid])[0].predicted
 
-
-def _solve_cap(rid: str, machine, target: float, lo: float = 1.0) -> float | None:
+def _solve_cap(data: ReportData, rid: str, machine, target: float, lo: float = 1.0) -> float | None:
     """The texture-client bandwidth (GB/s, between ``lo`` and the machine's cap) at which the
     row's prediction meets ``target``, by bisection (every row here falls as the cap rises):
     the cap itself if the row already meets it there, None if even ``lo`` does not reach it."""
     hi = machine[TEX_CAP]
-    if _row_at(rid, machine, {}) >= target:
+    if _row_at(data, rid, machine, {}) >= target:
         return hi
-    if _row_at(rid, machine, {TEX_CAP: lo}) < target:
+    if _row_at(data, rid, machine, {TEX_CAP: lo}) < target:
         return None
     for _ in range(20):
         mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if _row_at(rid, machine, {TEX_CAP: mid}) > target else (lo, mid)
+        lo, hi = (mid, hi) if _row_at(data, rid, machine, {TEX_CAP: mid}) > target else (lo, mid)
     return 0.5 * (lo + hi)
 
 
-def _ds_gap(x360, p_ds: float) -> list[str]:
+def _ds_gap(data: ReportData, x360, p_ds: float) -> list[str]:
     """What would close the classification gap, computed: a lower sustained texture bandwidth
-    (and what the only other row that moves with it says of that), or more bytes in pass 1."""
+    (and what the only other row that moves with it says of that), or more bytes in pass 1.
+    Today's predictions are read from the records; every changed bandwidth is a what-if costed
+    here."""
     from gpusim.published import load_published
-    from gpusim.reproduce import predict_rows
 
     cap = x360[TEX_CAP]
-    need = _solve_cap(DS_ROW, x360, p_ds)
+    need = _solve_cap(data, DS_ROW, x360, p_ds)
     if need is None:
         return [f"No texture-client bandwidth down to 1 GB/s brings DS to {p_ds} ms."]
     pub = load_published()
     others = [r for r, p in pub.items() if ".x360." in r and not p.withheld and r != DS_ROW]
-    now = {r.id: r.predicted for r in predict_rows(machines={"x360": x360}, ids=others)}
-    there = {r.id: r.predicted for r in
-             predict_rows(machines={"x360": x360.with_values({TEX_CAP: need}, "what-if")}, ids=others)}
+    now = {r.id: r.predicted for r in data.rows if r.id in others}
+    there = data.what_if(list(now), x360.with_values({TEX_CAP: need}, "what-if"))
     ids = list(now)  # the published rows the model covers
     moved = [r for r in ids if abs(there[r] / now[r] - 1) > 1e-3]
     hbao_pub = pub[HBAO_ROW].value
-    hbao_need = _solve_cap(HBAO_ROW, x360, hbao_pub)
+    hbao_need = _solve_cap(data, HBAO_ROW, x360, hbao_pub)
     moved_text = ",".join(f" `{r}` {now[r]:.3f} to {there[r]:.3f}" for r in moved)
     target_mb = 1280 * 720 * get_format("A8R8G8B8").bytes_per_texel / 1e6
     per_target_ms = x360.clk_to_ms(target_mb * 1e6 / x360.bytes_per_clk(TEX_CAP))
     hbao_alone = ("reaches its figure at no bandwidth down to 1 GB/s" if hbao_need is None else
                   f"would want {hbao_need:.1f} GB/s, where DS would be "
-                  f"{_row_at(DS_ROW, x360, {TEX_CAP: hbao_need}):.2f} ms")
+                  f"{_row_at(data, DS_ROW, x360, {TEX_CAP: hbao_need}):.2f} ms")
     return [
         "What would close the gap, computed, none adopted:", "",
         "| change | DS ms | what else it implies |", "|---|---|---|",
         f"| sustained texture-client bandwidth {need:.2f} GB/s ({100 * need / cap:.0f}% of the "
-        f"{cap:g} GB/s cap) | {_row_at(DS_ROW, x360, {TEX_CAP: need}):.3f} | {len(moved)} of the "
+        f"{cap:g} GB/s cap) | {_row_at(data, DS_ROW, x360, {TEX_CAP: need}):.3f} | {len(moved)} of the "
         f"other {len(ids)} published x360 rows move{'s' if len(moved) == 1 else ''} by more than "
         f"0.1%{':' if moved else ''}{moved_text}; the SSAO/HBAO ratio (published {hbao_pub}) on "
         f"its own {hbao_alone} |",
         f"| one more 720p 32bpp G-buffer target read in the first pass | "
-        f"{_row_at(DS_ROW, x360, {}) + per_target_ms:.3f} | "
+        f"{_row_at(data, DS_ROW, x360, {}) + per_target_ms:.3f} | "
         f"{target_mb:.2f} MB more at the cap, {per_target_ms:.3f} ms; the talk names depth and "
         "material permutations only |", "",
         "A bandwidth constant fitted on this row alone would be the only row it serves, and the "
@@ -87,7 +103,8 @@ def _ds_gap(x360, p_ds: float) -> list[str]:
     ]
 
 
-def section(out: Path) -> list[str]:
+def section(out: Path, data: ReportData) -> list[str]:
+    """The section's Markdown lines; its pictures and timeline traces are written into ``out``."""
     from gpusim.params import make_params
     from gpusim.timeline_views import write_chrome_trace, write_timeline_png
     from passes import tiled_deferred as td
@@ -109,7 +126,9 @@ def section(out: Path) -> list[str]:
     pub = load_published()
     p_pt, p_sp = (pub[f"tiled_lighting.{k}.x360.total_ms"].value for k in ("point", "point_spec"))
     p_ds = pub["tiled_lighting.classification.x360.total_ms"].value
-    cyc = td.run(make_params(td.Params, every), x360, "cycle")
+    at_cycle = data.row(POINT_ROW, "cycle")  # the point row at cycle, run here if not costed
+    cyc_ms = (at_cycle.predicted if at_cycle is not None else
+              td.metric(td.run(make_params(td.Params, every), x360, "cycle"), "lighting_ms"))
     merged = []
     for spec in (False, True):
         prm = make_params(td.Params, {**every, "specular": spec})
@@ -122,10 +141,10 @@ def section(out: Path) -> list[str]:
            "difference rests on draws not sharing the SIMDs (a draw's vectors finish before the "
            "next draw's start), which no public source confirms. If they do not share them, each "
            "draw also pays its fill and drain, which only the `cycle` level simulates: "
-           f"{td.metric(cyc, 'lighting_ms'):.3f} ms for the point row "
-           f"({100 * (td.metric(cyc, 'lighting_ms') / p_pt - 1):+.1f}%). The published figure "
-           f"{_between(p_pt, merged[0], td.metric(cyc, 'lighting_ms'))}.", ""]
-    base = td.run(make_params(td.Params, every), x360, MAIN_LEVEL)
+           f"{cyc_ms:.3f} ms for the point row "
+           f"({100 * (cyc_ms / p_pt - 1):+.1f}%). The published figure "
+           f"{_between(p_pt, merged[0], cyc_ms)}.", ""]
+    base = data.frame(td, "x360", every)
     md += ["| DS / C step | ms | bottleneck | busy clk |", "|---|---|---|---|"]
     for q in base.passes:
         if q.name.startswith(("classify_", "cull_")):
@@ -145,14 +164,14 @@ def section(out: Path) -> list[str]:
            "material targets were resolved out of EDRAM for DS alone, that would add "
            f"{gbuf_ms:.3f} ms (DS {ds_ms + gbuf_ms:.3f} ms, {100 * ((ds_ms + gbuf_ms) / p_ds - 1):+.1f}%). "
            "The model does not charge them to DS: the tile lighting reads the same resolved "
-           "G-buffer, so they belong to the G-buffer pass.", ""] + _ds_gap(x360, p_ds) + ["",
+           "G-buffer, so they belong to the G-buffer pass.", ""] + _ds_gap(data, x360, p_ds) + ["",
            "| shader | ms (x360) | ALU instructions | co-issued | GPRs | bottleneck |",
            "|---|---|---|---|---|---|"]
     listings = [t for k, t in base.listings.items() if not k.startswith("light_")]
     for kind in ("point", "cone", "line"):
         for spec in (False, True):
-            f = td.run(make_params(td.Params, {"light_type": kind, "specular": spec, **every}),
-                       x360, MAIN_LEVEL)
+            prm = make_params(td.Params, {"light_type": kind, "specular": spec, **every})
+            f = data.find(td, "x360", prm) or td.run(prm, x360, MAIN_LEVEL)  # line + spec: no row
             s = td.metric_steps(f, "lighting_ms")[0]
             md.append(f"| {kind}{' + spec' if spec else ''} | {td.metric(f, 'lighting_ms'):.3f} | "
                       f"{s.counts['alu_instructions']} | {s.counts['coissued']} | {s.counts['gprs']} | "
@@ -160,8 +179,9 @@ def section(out: Path) -> list[str]:
             listings += [t for k, t in f.listings.items() if k.startswith("light_")]
     light = lambda f: td.metric(f, "lighting_ms")  # noqa: E731
     al = base
-    a0 = td.run(make_params(td.Params, {**every, "indexing": "a0"}), x360, MAIN_LEVEL)
-    al_s = td.run(make_params(td.Params, {**every, "specular": True}), x360, MAIN_LEVEL)
+    a0 = data.frame(td, "x360", {**every, "indexing": "a0"})  # the waterfall row's divisor
+    al_s = data.frame(td, "x360", {**every, "specular": True})
+    # no row runs these two: costed here
     a0_s = td.run(make_params(td.Params, {**every, "specular": True, "indexing": "a0"}), x360, MAIN_LEVEL)
     copy = td.run(make_params(td.Params, {**every, "constants": "copy"}), x360, MAIN_LEVEL)
     write_png(out / "tiled_lit.png", small_image(al.images["lit"]))
