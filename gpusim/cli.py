@@ -5,7 +5,6 @@ Every bad input ends with one line ``gpusim: <what is wrong>`` on stderr and exi
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import sys
 from pathlib import Path
@@ -105,12 +104,13 @@ def _cmd_run(args) -> int:
     for note in inapplicable(params, psets):
         print(f"gpusim: note: {note}", file=sys.stderr)
     out_dir = _prepare_out(args.out) if args.out else None
-    from gpusim.issue_trace import record_issue, write_issue_trace
+    from gpusim.cost.listen import watching
+    from gpusim.issue_trace import IssueRecorder, write_issue_trace
 
-    watch = out_dir is not None and args.level == "cycle"
-    with record_issue() if watch else contextlib.nullcontext() as rec, progress.shown():
+    rec = IssueRecorder() if out_dir is not None and args.level == "cycle" else None
+    with watching(tech.run, rec) as kw, progress.shown():
         try:
-            frame = tech.run(params, machine, args.level)
+            frame = tech.run(params, machine, args.level, **kw)
         except Exception as exc:  # a technique file's own bug is one line naming its line
             failure = technique_file_failure(tech, exc)
             if failure is None:

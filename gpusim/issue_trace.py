@@ -1,66 +1,56 @@
 """What the ``cycle`` level's issue simulation did, clause by clause, as a Chrome trace for Perfetto.
 
-Within ``with record_issue() as rec:`` every Xenos draw costed at the ``cycle`` level also logs
-the clauses its event-driven issue ran (``units.issue.xenos_issue_log``), until ``max_events``
-clauses are logged in all; the simulated costs are the same with or without the recorder. The
-trace has one process per draw and one track per SIMD's ALU and for the shared texture unit:
-each slice is one vector's ALU or fetch clause, so the gaps on a SIMD are fetch latency that its
+An ``IssueRecorder`` is a costing listener (``gpusim.cost.listen``): passed as the ``listener``
+of a technique's ``run`` or of ``cost_draw``, every Xenos draw costed at the ``cycle`` level
+also logs the clauses its event-driven issue ran (``units.issue.xenos_issue_log``), until
+``max_events`` clauses are logged in all; the simulated costs are the same with or without the
+recorder. ``with record_issue() as rec:`` makes a recorder watch every costing call in the block
+that was given no listener (transitional, for techniques whose ``run`` takes none). The trace
+has one process per draw and one track per SIMD's ALU and for the shared texture unit: each
+slice is one vector's ALU or fetch clause, so the gaps on a SIMD are fetch latency that its
 resident vectors could not cover. RSX draws are not logged (their quads are costed in bulk).
 """
 from __future__ import annotations
 
 import contextlib
-from contextvars import ContextVar
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
-
+from gpusim.cost.listen import DrawIssue, Listener, ambient
 from gpusim.trace_json import Trace
 from gpusim.units.issue import TICKS_PER_CLK
+
+__all__ = ["MAX_EVENTS", "DrawIssue", "IssueRecorder", "chrome_trace", "record_issue",
+           "write_issue_trace"]
 
 MAX_EVENTS = 100_000
 
 
-@dataclass(frozen=True)
-class DrawIssue:
-    """The logged clauses of one draw: rows of ``units.issue.LOG_FIELDS``."""
-
-    name: str
-    machine: str
-    clock_hz: float
-    simds: int
-    log: np.ndarray
-    is_fetch: tuple[bool, ...]  # per clause position of a vector's program
-    clauses_run: int  # in the whole draw; more than len(log) when the log was cut short
-
-
 @dataclass
-class IssueRecorder:
+class IssueRecorder(Listener):
+    """A listener that keeps the clause logs of the draws it is told, up to ``max_events``
+    clauses in all (the last draw's log cut short there; later draws not logged)."""
+
     max_events: int = MAX_EVENTS
     draws: list[DrawIssue] = field(default_factory=list)
 
     def room(self) -> int:
         return self.max_events - sum(len(d.log) for d in self.draws)
 
+    def issue_room(self) -> int:
+        return self.room()
 
-_ACTIVE: ContextVar[IssueRecorder | None] = ContextVar("issue_recorder", default=None)
-
-
-def active() -> IssueRecorder | None:
-    """The recorder of the enclosing ``record_issue``, if it still has room."""
-    rec = _ACTIVE.get()
-    return rec if rec is not None and rec.room() > 0 else None
+    def on_issue(self, issue: DrawIssue) -> None:
+        self.draws.append(issue)
 
 
 @contextlib.contextmanager
 def record_issue(max_events: int = MAX_EVENTS):
+    """A recorder watching, for the block, every costing call given no listener (transitional:
+    pass an ``IssueRecorder`` as ``listener`` where the caller takes one)."""
     rec = IssueRecorder(max_events)
-    token = _ACTIVE.set(rec)
-    try:
+    with ambient(rec):
         yield rec
-    finally:
-        _ACTIVE.reset(token)
 
 
 def _trace(rec: IssueRecorder) -> Trace:

@@ -4,6 +4,9 @@ A technique evaluates its draws once (images and traces are machine-independent)
 ``EvaluatedPass`` records, then ``cost_passes`` costs them on a machine at a level: each draw,
 followed on Xenos by the resolve of each of its targets into a texture when the pass needs them
 (RSX renders straight into memory and needs none).
+
+Every function takes an optional ``listener`` (``gpusim.cost.listen``): it is told each draw
+and resolve as it is costed, a tile draw of ``cost_tiled_pass`` included.
 """
 from __future__ import annotations
 
@@ -11,8 +14,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from gpusim.draw import (REAL_LINE_LEVELS, DrawRun, RenderTarget, cost_draw, cost_resolve, program,
-                         sum_costs)
+from gpusim.cost import cost_draw, cost_resolve, program, uses_real_lines
+from gpusim.draw import DrawRun, LineCache, LineKey, RenderTarget, sum_costs
 from gpusim.frame import PassCost
 from gpusim.machines import Machine
 from gpusim.units import texture
@@ -31,22 +34,25 @@ def restrict(ep: EvaluatedPass, mask: np.ndarray) -> EvaluatedPass:
     through): its trace, outputs and fetch coordinates are reused, only what is costed shrinks."""
     d = ep.run.draw
     cov = Coverage(d.coverage.width, d.coverage.height, mask)
-    return replace(ep, run=replace(ep.run, draw=replace(d, coverage=cov), lines={}))
+    return replace(ep, run=replace(ep.run, draw=replace(d, coverage=cov), lines=LineCache()))
 
 
-def cost_pass(machine: Machine, ep: EvaluatedPass, level: str) -> PassCost:
+def cost_pass(machine: Machine, ep: EvaluatedPass, level: str, *, listener=None) -> PassCost:
     """A draw, then on Xenos one resolve per render target when the pass needs its results as
     textures (each MRT is a surface of its own in EDRAM and resolves on its own)."""
-    steps = [cost_draw(machine, ep.run, level)]
+    steps = [cost_draw(machine, ep.run, level, listener=listener)]
     if ep.resolve and machine.gpu == "xenos":
         for i, rt in enumerate(ep.run.draw.targets):
             name = f"{ep.name}_resolve" + (f"_{rt.name}" if i else "")
-            steps.append(cost_resolve(machine, name, rt.width, rt.height, rt.format, rt.format, level))
+            steps.append(cost_resolve(machine, name, rt.width, rt.height, rt.format, rt.format, level,
+                                      listener=listener))
     return PassCost(ep.name, tuple(steps))
 
 
-def cost_passes(machine: Machine, evaluated, level: str) -> tuple[list[PassCost], dict[str, str]]:
-    passes = [cost_pass(machine, ep, level) for ep in evaluated]
+def cost_passes(machine: Machine, evaluated, level: str, *, listener=None
+                ) -> tuple[list[PassCost], dict[str, str]]:
+    """Each evaluated pass costed (``cost_pass``), and the listing of each pass's program."""
+    passes = [cost_pass(machine, ep, level, listener=listener) for ep in evaluated]
     listings = {ep.name: program(ep.run, machine).listing() for ep in evaluated}
     return passes, listings
 
@@ -57,10 +63,8 @@ def split_tiles(ep: EvaluatedPass, tile_px: int, keep: np.ndarray | None = None)
     and a0 indices of that rectangle. The trace and scheduled program are shared, and the split
     is kept on the parent run, so each tile's cache lines are counted once for every level.
     ``keep`` ((tiles_y, tiles_x) bool) drops the tiles that get no draw."""
-    key = ("split_tiles", tile_px)
-    if key not in ep.run.lines:
-        ep.run.lines[key] = _split(ep, tile_px)
-    return [t for (j, i), t in ep.run.lines[key] if keep is None or keep[j, i]]
+    tiles = ep.run.lines.tile_runs(tile_px, lambda: _split(ep, tile_px))
+    return [t for (j, i), t in tiles if keep is None or keep[j, i]]
 
 
 def _split(ep: EvaluatedPass, tile_px: int) -> list[tuple[tuple[int, int], EvaluatedPass]]:
@@ -76,37 +80,38 @@ def _split(ep: EvaluatedPass, tile_px: int) -> list[tuple[tuple[int, int], Evalu
                            targets=[RenderTarget(t.name, t.format, w, h, t.blend) for t in d.targets])
             tile_run = DrawRun(draw, run.trace, {k: v[ys, xs] for k, v in run.outputs.items()},
                                [(u[ys, xs], v[ys, xs]) for u, v in run.fetch_coords], run.programs,
-                               {k: [a[ys, xs] for a in runs] for k, runs in run.a0_indices.items()})
+                               {k: [a[ys, xs] for a in runs] for k, runs in run.a0_indices.items()},
+                               fetch_entry_ops=run.fetch_entry_ops)
             out.append(((j, i), replace(ep, run=tile_run)))
     return out
 
 
 def _share_tile_lines(machine: Machine, ep: EvaluatedPass, tile_px: int) -> None:
     """Give every tile draw of ``split_tiles`` its fetches' cache lines from one pass over the
-    parent draw (``texture.lines_per_tile``), the cache ``draw.fetch_costs`` reads, instead of one
-    count per tile and fetch."""
+    parent draw (``texture.lines_per_tile``), the cache ``gpusim.cost.fetch`` reads, instead of
+    one count per tile and fetch entry (a tile already holding an entry's lines keeps them)."""
     if tile_px % VECTOR_EDGE_PX:  # a vector would straddle two tiles: each tile counts its own
         return
     run = ep.run
     line_bytes, tile = int(machine["tex_line_bytes"]), int(machine["tex_tile_texels"])
-    fetch_ops = program(run, machine).fetch_ops
-    tiles = run.lines[("split_tiles", tile_px)]
-    for k, (op, _) in enumerate(fetch_ops[:len(run.fetch_coords)]):
-        key = ("tile_lines", tile_px, k, line_bytes, tile)
-        if key not in run.lines:
-            u, v = run.fetch_coords[k]
-            run.lines[key] = texture.lines_per_tile(u, v, op.texture, op.filter, run.draw.coverage,
-                                                    line_bytes, tile, tile_px)
+    ops = {op.id: op for op, _ in program(run, machine).fetch_ops}
+    tiles = run.lines.tile_runs(tile_px, lambda: _split(ep, tile_px))
+    for entry, op_id in enumerate(run.fetch_entry_ops):
+        op, key = ops[op_id], LineKey(entry, line_bytes, tile)
+        u, v = run.fetch_coords[entry]
+        per_tile = run.lines.tile_fetch_lines(tile_px, key, lambda: texture.lines_per_tile(
+            u, v, op.texture, op.filter, run.draw.coverage, line_bytes, tile, tile_px))
         for ji, t in tiles:
-            t.run.lines.setdefault((k, line_bytes, tile), run.lines[key][ji])
+            t.run.lines.give_fetch_lines(key, per_tile[ji])
 
 
 def cost_tiled_pass(machine: Machine, ep: EvaluatedPass, tile_px: int, level: str,
-                    keep: np.ndarray | None = None) -> PassCost:
+                    keep: np.ndarray | None = None, *, listener=None) -> PassCost:
     """A full-screen draw issued as one draw per tile (``split_tiles``), each costed on its own
-    (its vectors shared out over the SIMDs, its own latency), summed into one step."""
+    (its vectors shared out over the SIMDs, its own latency), summed into one step; the
+    ``listener`` is told each tile draw."""
     tiles = split_tiles(ep, tile_px, keep)
-    if level in REAL_LINE_LEVELS:
+    if uses_real_lines(machine, level):
         _share_tile_lines(machine, ep, tile_px)
-    costs = [cost_draw(machine, t.run, level) for t in tiles]
+    costs = [cost_draw(machine, t.run, level, listener=listener) for t in tiles]
     return PassCost(ep.name, (sum_costs(f"{ep.name} x{len(costs)} tile draws", costs, machine, level),))

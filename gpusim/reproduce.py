@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from gpusim.cost.listen import watching
 from gpusim.frame import FrameResult
 from gpusim.errors import GpusimError
 from gpusim.levels import LEVELS, MAIN_LEVEL, check_level
@@ -41,18 +42,22 @@ def row_bottleneck(frame: FrameResult, metric: str, tech=None) -> str:
     return max(steps, key=lambda s: s.total_clk).bottleneck
 
 
-def run_row(tech, row, machine: Machine, level: str) -> tuple[float, FrameResult]:
-    """A row's predicted value and the frame behind it."""
-    frame = tech.run(make_params(tech.Params, row.params), machine, level)
-    value = tech.metric(frame, row.metric)
-    if row.against:
-        other = tech.run(make_params(tech.Params, {**row.params, **row.against}), machine, level)
-        value = value / tech.metric(other, row.metric)
+def run_row(tech, row, machine: Machine, level: str, *, listener=None) -> tuple[float, FrameResult]:
+    """A row's predicted value and the frame behind it; ``listener`` (``gpusim.cost.listen``)
+    is told every draw and resolve the row's runs cost."""
+    with watching(tech.run, listener) as kw:
+        frame = tech.run(make_params(tech.Params, row.params), machine, level, **kw)
+        value = tech.metric(frame, row.metric)
+        if row.against:
+            other = tech.run(make_params(tech.Params, {**row.params, **row.against}), machine, level, **kw)
+            value = value / tech.metric(other, row.metric)
     return value, frame
 
 
 def predict_rows(level: str = MAIN_LEVEL, machines: dict[str, Machine] | None = None,
-                 ids: list[str] | None = None) -> list[RowResult]:
+                 ids: list[str] | None = None, *, listener=None) -> list[RowResult]:
+    """Every covered row (or those of ``ids``) predicted at ``level``; ``listener`` is told every
+    draw and resolve costed on the way."""
     check_level(level)
     machines = dict(machines or {})
     published = load_published()
@@ -62,7 +67,7 @@ def predict_rows(level: str = MAIN_LEVEL, machines: dict[str, Machine] | None = 
             continue
         if row.machine not in machines:
             machines[row.machine] = load_machine(row.machine)
-        pred, frame = run_row(tech, row, machines[row.machine], level)
+        pred, frame = run_row(tech, row, machines[row.machine], level, listener=listener)
         pub: Published | None = published.get(rid)
         out.append(RowResult(
             rid, tech.NAME, row.machine, level, pred,
@@ -145,22 +150,21 @@ def rows_frame(rows: list[RowResult]) -> pd.DataFrame:
                           "published": r.to_json()["published"]} for r in rows])
 
 
+class _ShadedDraws:
+    """A listener keeping every shaded draw it is told, once per machine and run."""
+
+    def __init__(self):
+        self.seen: dict[tuple[str, int], tuple[Machine, object]] = {}  # holds the runs: ids stay unique
+
+    def on_draw(self, machine, run, cost) -> None:
+        if run.draw.coverage.pixels:
+            self.seen.setdefault((machine.name, id(run)), (machine, run))
+
+
 def row_draws(level: str = MAIN_LEVEL) -> tuple[list[RowResult], list[tuple[Machine, object]]]:
     """The rows at ``level`` and every shaded draw (machine, ``DrawRun``) their passes cost,
-    each once: the draws a level's speed or agreement is measured on."""
-    from gpusim import pipeline
-
-    seen = {}
-    orig = pipeline.cost_draw
-
-    def spy(m, run, lv):
-        if run.draw.coverage.pixels:
-            seen.setdefault((m.name, id(run)), (m, run))
-        return orig(m, run, lv)
-
-    pipeline.cost_draw = spy
-    try:
-        rows = predict_rows(level)
-    finally:
-        pipeline.cost_draw = orig
-    return rows, list(seen.values())
+    each once, wherever it was costed from (a tile draw, a technique's own draw list): the
+    draws a level's speed or agreement is measured on."""
+    draws = _ShadedDraws()
+    rows = predict_rows(level, listener=draws)
+    return rows, list(draws.seen.values())

@@ -124,5 +124,45 @@ class Trace:
             loop_id = lp.parent
         return trips
 
+    def executed_fetches(self) -> list[int]:
+        """The op id of every fetch the shader executes, in the order it executes them: a loop's
+        body once per iteration (nested loops multiplied, a loop of no iterations not at all).
+
+        The evaluation records one coordinate entry per executed fetch in this order, while the
+        trace holds each fetch once: this is how an entry finds its fetch op. A loop's ops are
+        contiguous in ``ops`` (the body is traced once, where the loop is called)."""
+        by_id = {lp.id: lp for lp in self.loops}
+        root: list = []
+        open_loops: list[tuple[int | None, list]] = [(None, root)]  # innermost last
+        for op in self.ops:
+            if not op.is_fetch:
+                continue
+            chain, lid = [], op.loop
+            while lid is not None:
+                chain.append(lid)
+                lid = by_id[lid].parent
+            chain.reverse()  # outermost first
+            depth = 0
+            while depth < min(len(chain), len(open_loops) - 1) and open_loops[depth + 1][0] == chain[depth]:
+                depth += 1
+            del open_loops[depth + 1:]
+            for lid in chain[depth:]:
+                body: list = []
+                open_loops[-1][1].append((lid, body))
+                open_loops.append((lid, body))
+            open_loops[-1][1].append(op.id)
+
+        def expand(items: list) -> list[int]:
+            out: list[int] = []
+            for it in items:
+                if isinstance(it, tuple):
+                    lid, body = it
+                    out.extend(expand(body) * by_id[lid].count)
+                else:
+                    out.append(it)
+            return out
+
+        return expand(root)
+
     def const_registers(self) -> int:
         return sum(c.size for c in self.consts)

@@ -1,0 +1,96 @@
+"""The costing: a draw's or a resolve's busy clocks per unit at a fidelity level, on a machine.
+
+``GPUS`` maps a machine's GPU name to its costing module (``xenos``, ``rsx``). Each module holds
+``LEVELS``, the table of what each fidelity level asks of its units (a ``plan.LevelPlan`` per
+level: raw or scheduled counts, real cache lines or rates, waterfall, simulated issue, ...),
+``program`` (the scheduled shader), ``cost_draw`` and ``cost_resolve``. Adding a level is a row
+in each table; adding a GPU is a module and an entry in ``GPUS``. Fetch costing that both GPUs
+share is in ``fetch``; who is told of each record is in ``listen``.
+
+Every call takes an optional ``listener`` (``listen.CostListener``): it is told every draw
+(``on_draw(machine, run, cost)``, a draw of no pixel included) and every resolve
+(``on_resolve(machine, cost)``) as it is costed.
+"""
+from __future__ import annotations
+
+from types import ModuleType
+
+from gpusim.cost import listen, rsx, xenos
+from gpusim.cost.plan import LevelPlan
+from gpusim.draw import DrawCost, DrawRun, finish
+from gpusim.errors import GpusimError
+from gpusim.levels import LEVELS, check_level
+from gpusim.machines import Machine
+from gpusim.shader import ir
+from gpusim.shader.formats import Format
+
+__all__ = ["GPUS", "REAL_LINE_LEVELS", "cost_draw", "cost_resolve", "costing", "level_plan",
+           "program", "program_key", "schedule", "uses_real_lines"]
+
+GPUS: dict[str, ModuleType] = {"xenos": xenos, "rsx": rsx}
+
+
+def costing(machine: Machine) -> ModuleType:
+    """The costing module of ``machine``'s GPU."""
+    try:
+        return GPUS[machine.gpu]
+    except KeyError:
+        raise GpusimError(f"machine {machine.name}: no costing for a {machine.gpu!r} GPU "
+                          f"(known: {', '.join(GPUS)})") from None
+
+
+def level_plan(machine: Machine, level: str) -> LevelPlan:
+    """What ``level`` asks of ``machine``'s units (its GPU's ``LEVELS`` row)."""
+    check_level(level)
+    mod = costing(machine)
+    if level not in mod.LEVELS:
+        raise GpusimError(f"machine {machine.name}: its {machine.gpu} costing has no level {level!r}")
+    return mod.LEVELS[level]
+
+
+def uses_real_lines(machine: Machine, level: str) -> bool:
+    """Whether ``level`` costs ``machine``'s fetches from the cache lines of their coordinates."""
+    return level_plan(machine, level).fetch_lines
+
+
+REAL_LINE_LEVELS = tuple(lv for lv in LEVELS
+                         if all(lv in m.LEVELS and m.LEVELS[lv].fetch_lines for m in GPUS.values()))
+
+
+def program_key(machine: Machine) -> tuple:
+    """The key a run's scheduled program is kept under for ``machine`` (``DrawRun.programs``)."""
+    return costing(machine).program_key(machine)
+
+
+def program(run: DrawRun, machine: Machine):
+    """The scheduled program of a run's trace on ``machine``, scheduled once per machine."""
+    return costing(machine).program(run, machine)
+
+
+def schedule(trace: ir.Trace, machine: Machine):
+    """The machine's scheduled program for a trace (not kept anywhere)."""
+    return costing(machine).scheduler.schedule(trace, machine)
+
+
+def cost_draw(machine: Machine, run: DrawRun, level: str, *, listener=None) -> DrawCost:
+    """The cost of a draw at ``level``; a draw that covers no pixel costs nothing at any level.
+    ``listener`` (or, transitionally, the ambient one) is told the record."""
+    plan = level_plan(machine, level)
+    listener = listen.effective(listener)
+    if run.draw.coverage.pixels == 0:
+        cost = finish(run.draw.name, "shader", machine, level, {}, 0, 0, {})
+    else:
+        cost = costing(machine).cost_draw(machine, run, level, plan, listener)
+    listen.notify_draw(listener, machine, run, cost)
+    return cost
+
+
+def cost_resolve(m: Machine, name: str, width: int, height: int, src: Format, dst: Format,
+                 level: str, *, listener=None) -> DrawCost:
+    """One resolve of a ``width`` x ``height`` EDRAM surface into a ``dst`` texture (Xenos; a
+    GPU without EDRAM refuses it). ``listener`` is told the record."""
+    plan = level_plan(m, level)
+    listener = listen.effective(listener)
+    cost = costing(m).cost_resolve(m, name, width, height, src, dst, level, plan)
+    listen.notify_resolve(listener, m, cost)
+    return cost

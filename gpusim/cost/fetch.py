@@ -1,0 +1,137 @@
+"""Texture fetches as both GPUs cost them: clocks at the format's rate, or per shaded vector from
+the cache lines of the real coordinates, and the compulsory traffic to memory.
+
+A fetch op of the scheduled program runs ``trips`` times per pixel (a loop body's fetch once per
+iteration); the evaluation recorded one coordinate entry per executed fetch
+(``DrawRun.fetch_coords``, ``DrawRun.entries``). With real lines each trip is costed from its own
+entry's coordinates, so a fetch in a loop costs what the same fetches unrolled would, and a
+fetch after the loop is costed from its own coordinates.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from gpusim.draw import Draw, DrawRun, LineKey
+from gpusim.machines import Machine
+from gpusim.shader import ir
+from gpusim.units import texture
+
+
+@dataclass(frozen=True)
+class FetchCost:
+    """One fetch op's texture clocks: ``per_group`` clk for a group of lanes at the format's
+    rate, ``trips`` executions per pixel; with real addresses ``per_trip`` holds, for each
+    executed trip, clk per shaded vector (the larger of that rate and the trip's distinct cache
+    lines over ``tex_lines_per_clk``) and ``unique`` each trip's distinct lines over the draw
+    (None and (): no addresses)."""
+
+    texture: str
+    per_group: float
+    trips: int
+    per_trip: tuple[np.ndarray, ...] | None = None
+    unique: tuple[np.ndarray, ...] = ()
+
+    @property
+    def per_vector(self) -> np.ndarray | None:
+        """Clk per shaded vector over all the op's trips (None: no addresses)."""
+        if self.per_trip is None:
+            return None
+        return self.per_trip[0] if len(self.per_trip) == 1 else np.sum(self.per_trip, axis=0)
+
+    def trip_vectors(self, vectors: int) -> tuple[np.ndarray, ...]:
+        """Clk per shaded vector of each trip; without addresses one rate-only row for all."""
+        if self.per_trip is None:
+            return (np.full(vectors, self.per_group),)
+        return self.per_trip
+
+
+def entry_lines(machine: Machine, run: DrawRun, entry: int, op: ir.Op) -> tuple[np.ndarray, np.ndarray]:
+    """(distinct lines per shaded vector, distinct lines over the draw) of one executed fetch,
+    from its evaluated coordinates; cached on the run for every level and machine of the same
+    line size and tiling."""
+    line_bytes, tile = int(machine["tex_line_bytes"]), int(machine["tex_tile_texels"])
+
+    def compute():
+        u, v = run.fetch_coords[entry]
+        return texture.lines_per_vector(u, v, op.texture, op.filter, run.draw.coverage, line_bytes, tile)
+
+    return run.lines.fetch_lines(LineKey(entry, line_bytes, tile), compute)
+
+
+def fetch_costs(machine: Machine, run: DrawRun, fetch_ops, real_lines: bool,
+                lanes_per_group: int) -> list[FetchCost]:
+    """Each fetch op's texture clocks; with ``real_lines`` each trip's lines per vector from the
+    coordinates the evaluation recorded for it (an op with none recorded: rate only)."""
+    rate = machine["tex_filtered_per_clk"]
+    wide = machine["tex_wide_rate_factor"]
+    lines_per_clk = machine["tex_lines_per_clk"]
+    out = []
+    for op, trips in fetch_ops:
+        tex = op.texture
+        per_group = lanes_per_group / (rate * texture.rate_factor(tex.format, wide))
+        entries = run.entries(op.id) if real_lines else ()
+        if not entries:
+            out.append(FetchCost(tex.name, per_group, trips))
+            continue
+        per_trip, unique = [], []
+        for e in entries:
+            lines, distinct = entry_lines(machine, run, e, op)
+            per_trip.append(np.maximum(per_group, lines / lines_per_clk))
+            unique.append(distinct)
+        out.append(FetchCost(tex.name, per_group, trips, tuple(per_trip), tuple(unique)))
+    return out
+
+
+def fetch_total_clk(c: FetchCost, groups: int) -> int:
+    """A fetch op's texture busy clocks over the draw: each trip's lines, or the rate's."""
+    if c.per_trip is not None:
+        return sum(math.ceil(float(p.sum())) for p in c.per_trip)
+    return math.ceil(groups * c.per_group * c.trips)
+
+
+def fetch_memory_bytes(machine: Machine, run: DrawRun, costs: list[FetchCost]) -> int:
+    """Compulsory bytes: each texture's distinct lines where addresses are known (the union over
+    every trip of every fetch of it), else its footprint. The cache is assumed to hold a draw's
+    working set (the Xenos and RSX texture cache sizes are not public)."""
+    line_bytes, tile = int(machine["tex_line_bytes"]), int(machine["tex_tile_texels"])
+    lines_by_tex: dict[str, list[np.ndarray]] = {}
+    for c in costs:
+        lines_by_tex.setdefault(c.texture, []).extend(c.unique)
+    mem_bytes = 0
+    for name, parts in lines_by_tex.items():
+        if parts:
+            n = run.lines.distinct_lines(
+                name, line_bytes, tile, len(parts),
+                lambda: int(parts[0].size if len(parts) == 1 else np.unique(np.concatenate(parts)).size))
+            mem_bytes += n * line_bytes
+        else:
+            mem_bytes += footprint_bytes(run.draw, run.draw.textures[name])
+    return mem_bytes
+
+
+def texture_clk_and_bytes(machine: Machine, run: DrawRun, fetch_ops, real_lines: bool,
+                          lanes_per_group: int, groups: int) -> tuple[int, int]:
+    """(texture busy clk, texture bytes from memory) over all fetches of the draw: ``groups``
+    groups of ``lanes_per_group`` lanes at the rate, or each vector's lines."""
+    costs = fetch_costs(machine, run, fetch_ops, real_lines, lanes_per_group)
+    clk = sum(fetch_total_clk(c, groups) for c in costs)
+    return clk, fetch_memory_bytes(machine, run, costs)
+
+
+def footprint_bytes(draw: Draw, tex: ir.TextureBinding) -> int:
+    """Compulsory bytes of ``tex`` for a draw without real addresses: the whole texture for a
+    full-screen draw, the share of the screen the draw covers for a draw over a viewport
+    rectangle (a tile's quad reads its tile's texels, not the screen's)."""
+    full = texture.texture_bytes(tex)
+    if draw.viewport is None:
+        return full
+    screen = max(1, draw.viewport[2] * draw.viewport[3])
+    return math.ceil(full * min(1.0, draw.coverage.pixels / screen))
+
+
+def bound_footprint_bytes(draw: Draw) -> int:
+    """Every bound texture's footprint: the raw-count levels' traffic (no program, no fetch)."""
+    return sum(footprint_bytes(draw, t) for t in draw.textures.values())

@@ -1,0 +1,250 @@
+"""Xenos (Xbox 360) costing: what each fidelity level asks of its units, and how they answer.
+
+Units: the unified shader SIMDs (``alu``: vec4 + scalar co-issued instructions per 64-pixel
+vector, a0 waterfalls recirculated), the texture unit (rate by format, or cache lines per
+vector), the ROP into EDRAM (``rop``, with predicated tiling), memory (texture reads under the
+texture client's cap) and the resolve out of EDRAM. ``LEVELS`` is the table of what each level
+asks (``gpusim.cost.plan``); the functions below read a plan, never a level's name.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from gpusim.cost import fetch, listen
+from gpusim.cost.plan import LevelPlan, raw_counts
+from gpusim.draw import DrawCost, DrawRun, finish, finish_issue
+from gpusim.errors import GpusimError
+from gpusim.machines import Machine
+from gpusim.shader import xenos as scheduler
+from gpusim.shader.formats import Format
+from gpusim.units import alu, issue, memory, occupancy, resolve, rop, waterfall
+
+
+
+@dataclass(frozen=True)
+class XenosPlan(LevelPlan):
+    """A level's plan with what only Xenos has: ``waterfall`` (a0-relative constants that
+    differ across a vector recirculate its instruction), ``client_caps`` (the texture memory
+    client limited by its own cap) and ``resolve_setup`` (resolves aligned to their rectangle
+    and paying their fixed cost per band)."""
+
+    waterfall: bool
+    client_caps: bool
+    resolve_setup: bool
+
+    def __post_init__(self):
+        super().__post_init__()
+        if self.waterfall and not self.scheduled:
+            raise GpusimError("level plan: a waterfall needs the scheduled program's clauses")
+
+
+LEVELS: dict[str, XenosPlan] = {
+    "roofline": XenosPlan(counts="raw", fetch_lines=False, issue="throughput",
+                          waterfall=False, client_caps=False, resolve_setup=False),
+    "analytic": XenosPlan(counts="scheduled", fetch_lines=False, issue="throughput",
+                          waterfall=False, client_caps=True, resolve_setup=True),
+    "vector": XenosPlan(counts="scheduled", fetch_lines=True, issue="throughput",
+                        waterfall=True, client_caps=True, resolve_setup=True),
+    "cycle": XenosPlan(counts="scheduled", fetch_lines=True, issue="simulated",
+                       waterfall=True, client_caps=True, resolve_setup=True),
+}
+
+SCHEDULE_KEYS = scheduler.SCHEDULE_KEYS
+
+
+def program_key(m: Machine) -> tuple:
+    """What the scheduled program depends on: machines that agree on these share it."""
+    return ("xenos", tuple(m[k] for k in SCHEDULE_KEYS))
+
+
+def program(run: DrawRun, m: Machine, key: tuple | None = None) -> scheduler.XenosProgram:
+    """The run's trace scheduled for ``m``, once per ``program_key`` (shared by tile runs)."""
+    key = program_key(m) if key is None else key
+    if key not in run.programs:
+        run.programs[key] = scheduler.schedule(run.trace, m)
+    return run.programs[key]
+
+
+def cost_draw(m: Machine, run: DrawRun, level: str, plan: XenosPlan, listener) -> DrawCost:
+    """A shaded draw (at least one pixel) at ``level`` as ``plan`` says."""
+    d = run.draw
+    cov = d.coverage
+    formats = [t.format for t in d.targets]
+    bands = rop.predicated_tiles(cov.width, cov.height, formats, int(m["edram_tile_w_px"]),
+                                 int(m["edram_tile_h_px"]), int(m["edram_tiles"]))
+    fill = rop.fill_clk(cov.pixels, formats, m["fill_px_per_clk"], m["fill_wide_rate_factor"], edram=True)
+    caps = {"texture": m.bytes_per_clk("tex_client_cap_gbps")} if plan.client_caps else {}
+    if not plan.scheduled:
+        return _peak(m, run, level, fill, caps)
+    key = program_key(m)
+    prog = program(run, m, key)
+    extra = waterfall_extra(run, prog, key) if plan.waterfall else {}
+    if plan.simulated:
+        return _simulated(m, run, level, plan, prog, extra, fill, caps, bands, listener)
+    return _throughput(m, run, level, plan, prog, extra, fill, caps, bands)
+
+
+def _peak(m: Machine, run: DrawRun, level: str, fill: int, caps: dict) -> DrawCost:
+    """Raw trace counts at peak rates: ALU ops over every lane (two ops a lane a clock),
+    fetches at the filtered rate, every bound texture read once."""
+    d = run.draw
+    pixels = d.coverage.pixels
+    alu_ops, fetches = raw_counts(run.trace)
+    lanes = m["simd_count"] * m["simd_lanes"]
+    alu_clk = math.ceil(pixels * alu_ops / (2 * lanes))
+    tex_clk = math.ceil(pixels * fetches / m["tex_filtered_per_clk"])
+    mem = memory.memory_clk({"texture": fetch.bound_footprint_bytes(d)}, m.bytes_per_clk("mem_gbps"), caps)
+    busy = {"alu": alu_clk, "texture": tex_clk, "rop": fill, "memory": mem}
+    return finish(d.name, "shader", m, level, busy, 0, pixels, {"alu_ops": alu_ops, "fetches": fetches})
+
+
+def _throughput(m: Machine, run: DrawRun, level: str, plan: XenosPlan, prog, extra: dict, fill: int,
+                caps: dict, bands: int) -> DrawCost:
+    """Scheduled counts per shaded vector as busy clocks per unit (``extra``: the waterfall's
+    recirculated issues), plus the latency the GPR-limited residency leaves uncovered."""
+    cov = run.draw.coverage
+    vectors = cov.vectors
+    vpx = int(m["vector_px"])
+    alu_clk = alu.xenos_alu_clk(vectors, prog.alu_instructions, int(m["simd_count"]),
+                                int(m["simd_lanes"]), vpx)
+    if extra:
+        alu_clk += _waterfall_clk(m, extra)
+    tex_clk, tex_bytes = fetch.texture_clk_and_bytes(m, run, prog.fetch_ops, plan.fetch_lines, vpx, vectors)
+    mem = memory.memory_clk({"texture": tex_bytes}, m.bytes_per_clk("mem_gbps"), caps)
+    resident = resident_vectors(m, prog, run.draw.name)
+    lat = occupancy.latency_bound_clk(vectors, int(m["simd_count"]), resident, prog.fetch_rounds,
+                                      m["tex_latency_clk"])
+    busy = {"alu": alu_clk, "texture": tex_clk, "rop": fill, "memory": mem}
+    return finish(run.draw.name, "shader", m, level, busy, lat, cov.pixels,
+                  _counts(prog, resident, vectors, bands))
+
+
+def resident_vectors(m: Machine, prog, name: str) -> int:
+    """Vectors a SIMD holds at once under the GPR rule; a shader that needs more GPRs than the
+    pixel share of the register file holds cannot run at all, which is bad input, not a cost.
+    (The raw-count levels do not schedule shaders, so they never see their registers.)"""
+    if prog.gprs > int(m["gpr_ps"]):
+        raise GpusimError(f"draw {name}: its shader needs {prog.gprs} GPRs, more than "
+                          f"gpr_ps = {int(m['gpr_ps'])} holds")
+    return occupancy.resident_vectors(int(m["gpr_ps"]), prog.gprs, int(m["max_vectors_per_simd"]))
+
+
+def _counts(prog, resident: int, vectors: int, bands: int) -> dict:
+    """The scheduled program's counts a draw record carries, at every scheduled level."""
+    return {"alu_instructions": prog.alu_instructions, "fetch_instructions": prog.fetch_instructions,
+            "coissued": prog.coissued, "clauses": prog.clause_count, "gprs": prog.gprs,
+            "resident_vectors": resident, "vectors": vectors, "edram_bands": bands}
+
+
+# -- waterfall ------------------------------------------------------------------------------------
+
+def waterfall_extra(run: DrawRun, prog, key: tuple) -> dict[tuple[int, int], np.ndarray]:
+    """(clause index, run of its loop body) -> extra issues per shaded vector of that clause's
+    instructions whose a0-relative constant differs across the vector's lanes, from the
+    per-pixel indices the evaluated shader used (cached on the run by program key)."""
+    return run.lines.waterfall_extra(key, lambda: _waterfall_extra(run, prog))
+
+
+def _waterfall_extra(run: DrawRun, prog) -> dict[tuple[int, int], np.ndarray]:
+    out: dict[tuple[int, int], np.ndarray] = {}
+    for ci, clause in enumerate(prog.clauses):
+        if clause.kind != "alu":
+            continue
+        for ins in clause.instrs:
+            reads = [rid for o in ins.ops() for rid in o.a0_read_ids]
+            if not reads:
+                continue
+            runs = max(len(run.a0_indices.get(r, [])) for r in reads)
+            for k in range(runs):
+                distinct = np.max([waterfall.distinct_per_vector(run.a0_indices[r][k], run.draw.coverage)
+                                   for r in reads if k < len(run.a0_indices.get(r, []))], axis=0)
+                extra = (distinct - 1).astype(np.int64)
+                out[(ci, k)] = out[(ci, k)] + extra if (ci, k) in out else extra
+    return out
+
+
+def _waterfall_clk(m: Machine, extra: dict) -> int:
+    """Extra ALU clocks of the recirculated instructions, spread over the SIMDs."""
+    issues = sum(int(np.sum(e)) for e in extra.values())
+    clk_per = math.ceil(int(m["vector_px"]) / int(m["simd_lanes"]))
+    return waterfall.recirculation_clk(issues, int(m["simd_count"]), clk_per)
+
+
+# -- simulated issue ------------------------------------------------------------------------------
+
+def _simulated(m: Machine, run: DrawRun, level: str, plan: XenosPlan, prog, extra: dict, fill: int,
+               caps: dict, bands: int, listener) -> DrawCost:
+    """The vectors' clauses issued event by event (``units.issue.xenos_issue``), each fetch
+    clause of a loop run costed from that run's trip; ROP and memory busy as throughput, as
+    floors. A listener with room gets the clause log (``listen.DrawIssue``)."""
+    cov = run.draw.coverage
+    vectors = cov.vectors
+    vpx = int(m["vector_px"])
+    simds = int(m["simd_count"])
+    clk_per = math.ceil(vpx / int(m["simd_lanes"]))
+    costs = fetch.fetch_costs(m, run, prog.fetch_ops, plan.fetch_lines, vpx)
+    trip_ticks = [[issue.to_ticks(p) for p in c.trip_vectors(vectors)] for c in costs]
+    fetch_index = {id(op): k for k, (op, _) in enumerate(prog.fetch_ops)}
+    rows: dict[tuple[int, int], int] = {}
+    table, kinds, seq = [], [], []
+    for ci, k in issue.expand_loops(prog.clauses, prog.trips):
+        clause = prog.clauses[ci]
+        looped_fetch = clause.kind == "fetch" and clause.loop is not None
+        key = (ci, k if (ci, k) in extra or looped_fetch else -1)
+        if key not in rows:
+            if clause.kind == "fetch":
+                ticks = np.zeros(vectors, np.int64)
+                for ins in clause.instrs:
+                    per_trip = trip_ticks[fetch_index[id(ins.fetch.fetch)]]
+                    ticks += per_trip[min(k, len(per_trip) - 1)]
+            else:
+                issues = len(clause.instrs) + extra.get((ci, k), 0)
+                ticks = np.broadcast_to(np.int64(issues * clk_per * issue.TICKS_PER_CLK), (vectors,))
+            rows[key] = len(table)
+            table.append(ticks)
+            kinds.append(1 if clause.kind == "fetch" else 0)
+        seq.append(rows[key])
+    resident = resident_vectors(m, prog, run.draw.name)
+    lat = int(issue.to_ticks(m["tex_latency_clk"]))
+    issue.check_xenos_range(table, seq, vectors, lat)
+    args = (np.asarray(seq, np.int64), np.asarray(kinds, np.int64),
+            np.array(table, np.int64).reshape(len(table), vectors), vectors, simds, resident, lat)
+    room = listen.issue_room(listener)
+    if room <= 0:
+        end, alu_busy, tex_busy, waits = issue.xenos_issue(*args)
+    else:
+        log = np.empty((min(room, vectors * len(seq)), 5), np.int64)
+        end, alu_busy, tex_busy, waits, n = issue.xenos_issue_log(*args, log)
+        listener.on_issue(listen.DrawIssue(run.draw.name, m.name, m.clock_hz, simds, log[:n],
+                                           tuple(kinds[r] == 1 for r in seq), vectors * len(seq)))
+    tex_bytes = fetch.fetch_memory_bytes(m, run, costs)
+    mem = memory.memory_clk({"texture": tex_bytes}, m.bytes_per_clk("mem_gbps"), caps)
+    busy = {"alu": issue.to_clk(alu_busy.max()), "texture": issue.to_clk(tex_busy), "rop": fill,
+            "memory": mem}
+    counts = {**_counts(prog, resident, vectors, bands),
+              "issue_end_clk": issue.to_clk(end), "alu_idle_clk": issue.to_clk(waits)}
+    return finish_issue(run.draw.name, m, busy, issue.to_clk(end), cov.pixels, counts, level)
+
+
+# -- resolve --------------------------------------------------------------------------------------
+
+def cost_resolve(m: Machine, name: str, width: int, height: int, src: Format, dst: Format,
+                 level: str, plan: XenosPlan) -> DrawCost:
+    """One resolve of a ``width`` x ``height`` EDRAM surface into a ``dst`` texture (one per
+    predicated-tiling band when the surface does not fit in EDRAM); with ``resolve_setup``
+    aligned to the resolve rectangle and paying the fixed cost per band. A fixed-function copy:
+    the same whether the level simulates issue or not."""
+    rect = int(m["resolve_rect_px"]) if plan.resolve_setup else 1
+    src_b, dst_b = resolve.resolve_bytes(width, height, src, dst, rect)
+    bands = rop.predicated_tiles(width, height, [src], int(m["edram_tile_w_px"]),
+                                 int(m["edram_tile_h_px"]), int(m["edram_tiles"]))
+    fixed = m["resolve_fixed_clk"] * bands if plan.resolve_setup else 0.0
+    bpc = m.bytes_per_clk("resolve_cap_gbps")
+    clk = resolve.resolve_clk(src_b, dst_b, bpc, fixed)
+    mem = memory.memory_clk({"resolve": dst_b}, m.bytes_per_clk("mem_gbps"), {"resolve": bpc})
+    busy = {"resolve": clk, "memory": mem}
+    return finish(name, "resolve", m, level, busy, 0, width * height,
+                  {"edram_bytes": src_b, "memory_bytes": dst_b, "edram_bands": bands})
