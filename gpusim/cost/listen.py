@@ -102,7 +102,12 @@ class Listeners(Listener):
             notify_resolve(x, machine, cost)
 
     def issue_room(self) -> int:
-        return max((issue_room(x) for x in self.listeners), default=0)
+        """The room of the first listener that has any (the one ``on_issue`` tells)."""
+        for x in self.listeners:
+            room = issue_room(x)
+            if room > 0:
+                return room
+        return 0
 
     def on_issue(self, issue):
         for x in self.listeners:
