@@ -104,11 +104,12 @@ def _cmd_run(args) -> int:
     for note in inapplicable(params, psets):
         print(f"gpusim: note: {note}", file=sys.stderr)
     out_dir = _prepare_out(args.out) if args.out else None
-    from gpusim.cost.listen import watching
+    from gpusim.cost.listen import run_keywords
     from gpusim.issue_trace import IssueRecorder, write_issue_trace
 
     rec = IssueRecorder() if out_dir is not None and args.level == "cycle" else None
-    with watching(tech.run, rec) as kw, progress.shown():
+    kw = run_keywords(tech.run, rec)
+    with progress.shown():
         try:
             frame = tech.run(params, machine, args.level, **kw)
         except Exception as exc:  # a technique file's own bug is one line naming its line

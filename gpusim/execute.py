@@ -108,7 +108,7 @@ def execute(graph: FrameGraph, machine: Machine, level: str, listener=None) -> E
             for name, run in node.listing_runs.items():
                 listings[name] = pipeline.program(run, machine).listing()
             if node.reject is not None and node.evaluated is not None:
-                whole = _draw_pass(machine, node, level, None, rejected=False)
+                whole = _draw_pass(machine, node, level, listener, rejected=False)
                 shaded = sum(p.total_clk for p in passes) - sum(
                     s.total_clk for p in passes for s in p.steps if s.kind == "resolve")
                 note("reject:" + node.reject.what, node.reject.what, node.reject.why,
@@ -116,7 +116,7 @@ def execute(graph: FrameGraph, machine: Machine, level: str, listener=None) -> E
         else:
             resolves = derived.resolved_on_culled(node, graph) if edram else ()
             resolves = tuple(r for r in resolves if r.format is not None)
-            saved = _clk(node_passes(machine, node, resolves, level, None))
+            saved = _clk(node_passes(machine, node, resolves, level, listener))
             why = node.skip_why or (graph.why_no_output if not graph.outputs and node.why_unneeded
                                     == UNNEEDED else node.why_unneeded)
             note("culled:", node.left_out_as or node.name, why, saved)

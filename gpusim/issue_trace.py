@@ -4,23 +4,21 @@ An ``IssueRecorder`` is a costing listener (``gpusim.cost.listen``): passed as t
 of a technique's ``run`` or of ``cost_draw``, every Xenos draw costed at the ``cycle`` level
 also logs the clauses its event-driven issue ran (``units.issue.xenos_issue_log``), until
 ``max_events`` clauses are logged in all; the simulated costs are the same with or without the
-recorder. ``with record_issue() as rec:`` makes a recorder watch every costing call in the block
-that was given no listener (transitional, for techniques whose ``run`` takes none). The trace
+recorder. The trace
 has one process per draw and one track per SIMD's ALU and for the shared texture unit: each
 slice is one vector's ALU or fetch clause, so the gaps on a SIMD are fetch latency that its
 resident vectors could not cover. RSX draws are not logged (their quads are costed in bulk).
 """
 from __future__ import annotations
 
-import contextlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from gpusim.cost.listen import DrawIssue, Listener, ambient
+from gpusim.cost.listen import DrawIssue, Listener
 from gpusim.trace_json import Trace
 from gpusim.units.issue import TICKS_PER_CLK
 
-__all__ = ["MAX_EVENTS", "DrawIssue", "IssueRecorder", "chrome_trace", "record_issue",
+__all__ = ["MAX_EVENTS", "DrawIssue", "IssueRecorder", "chrome_trace",
            "write_issue_trace"]
 
 MAX_EVENTS = 100_000
@@ -42,15 +40,6 @@ class IssueRecorder(Listener):
 
     def on_issue(self, issue: DrawIssue) -> None:
         self.draws.append(issue)
-
-
-@contextlib.contextmanager
-def record_issue(max_events: int = MAX_EVENTS):
-    """A recorder watching, for the block, every costing call given no listener (transitional:
-    pass an ``IssueRecorder`` as ``listener`` where the caller takes one)."""
-    rec = IssueRecorder(max_events)
-    with ambient(rec):
-        yield rec
 
 
 def _trace(rec: IssueRecorder) -> Trace:

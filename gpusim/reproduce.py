@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from gpusim.cost.listen import watching
+from gpusim.cost.listen import run_keywords
 from gpusim.frame import FrameResult
 from gpusim.errors import GpusimError
 from gpusim.levels import LEVELS, MAIN_LEVEL, check_level
@@ -23,10 +23,13 @@ from gpusim.rows import NOT_SET_UP, Row, RowResult  # noqa: F401  (Row: re-expor
 
 
 def all_rows() -> dict:
-    """Row id -> (technique module, row spec) for every row a registered technique covers."""
+    """Row id -> (technique module, row spec) for every row a registered technique covers, in
+    the order of the published figures (the talk's tables), then any rows they do not list."""
     from gpusim.technique import all_techniques
 
-    return {row.id: (tech, row) for tech in all_techniques().values() for row in tech.ROWS}
+    rows = {row.id: (tech, row) for tech in all_techniques().values() for row in tech.ROWS}
+    order = {rid: k for k, rid in enumerate(load_published())}
+    return dict(sorted(rows.items(), key=lambda kv: order.get(kv[0], len(order))))
 
 
 def row_bottleneck(frame: FrameResult, metric: str, tech=None) -> str:
@@ -45,12 +48,12 @@ def row_bottleneck(frame: FrameResult, metric: str, tech=None) -> str:
 def run_row(tech, row, machine: Machine, level: str, *, listener=None) -> tuple[float, FrameResult]:
     """A row's predicted value and the frame behind it; ``listener`` (``gpusim.cost.listen``)
     is told every draw and resolve the row's runs cost."""
-    with watching(tech.run, listener) as kw:
-        frame = tech.run(make_params(tech.Params, row.params), machine, level, **kw)
-        value = tech.metric(frame, row.metric)
-        if row.against:
-            other = tech.run(make_params(tech.Params, {**row.params, **row.against}), machine, level, **kw)
-            value = value / tech.metric(other, row.metric)
+    kw = run_keywords(tech.run, listener)
+    frame = tech.run(make_params(tech.Params, row.params), machine, level, **kw)
+    value = tech.metric(frame, row.metric)
+    if row.against:
+        other = tech.run(make_params(tech.Params, {**row.params, **row.against}), machine, level, **kw)
+        value = value / tech.metric(other, row.metric)
     return value, frame
 
 

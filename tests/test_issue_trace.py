@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from gpusim.draw import cost_draw
-from gpusim.issue_trace import chrome_trace, record_issue
+from gpusim.issue_trace import IssueRecorder, chrome_trace
 from gpusim.machines import load_machine
 from gpusim.units.issue import TICKS_PER_CLK, to_clk
 from test_cycle import make_run  # tests/ is on sys.path under pytest, however launched
@@ -27,8 +27,8 @@ def logged(request):
     run, gpr_ps = RUNS[request.param]
     m = X360 if gpr_ps is None else X360.with_values({"gpr_ps": gpr_ps}, "test")
     plain = cost_draw(m, run, "cycle")
-    with record_issue() as rec:
-        watched = cost_draw(m, run, "cycle")
+    rec = IssueRecorder()
+    watched = cost_draw(m, run, "cycle", listener=rec)
     return m, run, plain, watched, rec
 
 
@@ -64,9 +64,9 @@ def test_each_vector_runs_its_program_in_order_and_units_never_overlap(logged):
 def test_the_log_stops_at_its_cap_without_changing_the_cost():
     run, _ = RUNS["alu_heavy"]
     plain = cost_draw(X360, run, "cycle")
-    with record_issue(max_events=50) as rec:
-        watched = cost_draw(X360, run, "cycle")
-        again = cost_draw(X360, run, "cycle")  # no room left: not logged
+    rec = IssueRecorder(max_events=50)
+    watched = cost_draw(X360, run, "cycle", listener=rec)
+    again = cost_draw(X360, run, "cycle", listener=rec)  # no room left: not logged
     assert watched == again == plain
     assert len(rec.draws) == 1 and len(rec.draws[0].log) == 50 < rec.draws[0].clauses_run
     assert rec.room() == 0
@@ -74,9 +74,9 @@ def test_the_log_stops_at_its_cap_without_changing_the_cost():
 
 def test_only_the_cycle_level_on_xenos_is_logged():
     run, _ = RUNS["alu_heavy"]
-    with record_issue() as rec:
-        cost_draw(X360, run, "vector")
-        cost_draw(load_machine("ps3"), run, "cycle")
+    rec = IssueRecorder()
+    cost_draw(X360, run, "vector", listener=rec)
+    cost_draw(load_machine("ps3"), run, "cycle", listener=rec)
     assert rec.draws == []
 
 

@@ -10,8 +10,8 @@ from collections import Counter
 import pytest
 
 from gpusim import cost, draw, pipeline
-from gpusim.cost.listen import Listener, Listeners, ambient, takes_listener, watching
-from gpusim.issue_trace import IssueRecorder, record_issue
+from gpusim.cost.listen import Listener, Listeners, run_keywords, takes_listener
+from gpusim.issue_trace import IssueRecorder
 from gpusim.machines import load_machine
 from gpusim.params import make_params
 from gpusim.reproduce import run_row
@@ -69,8 +69,7 @@ def test_a_listener_hears_every_step_of_a_technique_run(case, mname):
     m = MACHINES[mname]
     p = make_params(tech.Params, params)
     heard = Heard()
-    with watching(tech.run, heard) as kw:
-        frame = tech.run(p, m, "vector", **kw)
+    frame = tech.run(p, m, "vector", listener=heard)
     assert frame.total_ms == tech.run(p, m, "vector").total_ms  # hearing changes no cost
     assert all(name == m.name for name, _, _ in heard.draws)
     costs = heard.costs()
@@ -147,22 +146,20 @@ def test_listeners_tell_each_and_the_issue_log_goes_to_one():
     assert a.costs() == [c] and b.names == ["synthetic"] and len(rec.draws) == 1
 
 
-def test_an_issue_recorder_passed_down_logs_what_record_issue_logs():
+def test_an_issue_recorder_passed_down_logs_and_changes_no_cost():
     run = make_run(2, 64, 48, "bilinear", 8)
     m = MACHINES["x360"]
     plain = cost.cost_draw(m, run, "cycle")
-    rec = IssueRecorder()
+    rec, other = IssueRecorder(), IssueRecorder()
     assert cost.cost_draw(m, run, "cycle", listener=rec) == plain
-    with record_issue() as ambient_rec:
-        assert cost.cost_draw(m, run, "cycle") == plain
-        other = IssueRecorder()
-        cost.cost_draw(m, run, "cycle", listener=other)  # a listener passed: the ambient one not told
-    assert len(rec.draws) == len(ambient_rec.draws) == len(other.draws) == 1
-    assert (rec.draws[0].log == ambient_rec.draws[0].log).all()
+    assert cost.cost_draw(m, run, "cycle") == plain  # no listener: nobody is told
+    cost.cost_draw(m, run, "cycle", listener=other)
+    assert len(rec.draws) == len(other.draws) == 1
+    assert (rec.draws[0].log == other.draws[0].log).all()
     assert cost.cost_draw(m, run, "vector", listener=rec) and len(rec.draws) == 1  # cycle only
 
 
-def test_watching_passes_the_listener_down_where_run_takes_one_else_ambient():
+def test_run_keywords_pass_the_listener_where_run_takes_one():
     heard = Heard()
 
     def new_run(p, machine, level, listener=None):
@@ -172,19 +169,10 @@ def test_watching_passes_the_listener_down_where_run_takes_one_else_ambient():
         return cost.cost_draw(machine, make_run(1, 8, 8), level)
 
     assert takes_listener(new_run) and not takes_listener(old_run)
-    with watching(new_run, heard) as kw:
-        assert new_run(None, None, None, **kw) is heard
-        # a draw costed without the listener passed on (a saving estimate) is heard as well
-        cost.cost_draw(MACHINES["x360"], make_run(1, 8, 8), "analytic")
-    assert len(heard.draws) == 1
-    with watching(old_run, heard) as kw:
-        assert kw == {}
-        old_run(None, MACHINES["x360"], "analytic")
-    assert len(heard.draws) == 2
-    with watching(old_run, None) as kw:
-        assert kw == {}
-    with ambient(None):
-        assert cost.cost_draw(MACHINES["x360"], make_run(1, 8, 8), "analytic").total_clk > 0
+    assert new_run(None, None, None, **run_keywords(new_run, heard)) is heard
+    assert run_keywords(old_run, heard) == {} and run_keywords(new_run, None) == {}
+    old_run(None, MACHINES["x360"], "analytic")
+    assert heard.draws == []  # no ambient listener: a draw is heard only where it is passed
 
 
 def test_run_row_tells_the_listener_of_draws_a_technique_costs_itself():

@@ -74,9 +74,8 @@ def schedule(trace: ir.Trace, machine: Machine):
 
 def cost_draw(machine: Machine, run: DrawRun, level: str, *, listener=None) -> DrawCost:
     """The cost of a draw at ``level``; a draw that covers no pixel costs nothing at any level.
-    ``listener`` (or, transitionally, the ambient one) is told the record."""
+    ``listener`` is told the record."""
     plan = level_plan(machine, level)
-    listener = listen.effective(listener)
     if run.draw.coverage.pixels == 0:
         cost = finish(run.draw.name, "shader", machine, level, {}, 0, 0, {})
     else:
@@ -90,7 +89,6 @@ def cost_resolve(m: Machine, name: str, width: int, height: int, src: Format, ds
     """One resolve of a ``width`` x ``height`` EDRAM surface into a ``dst`` texture (Xenos; a
     GPU without EDRAM refuses it). ``listener`` is told the record."""
     plan = level_plan(m, level)
-    listener = listen.effective(listener)
     cost = costing(m).cost_resolve(m, name, width, height, src, dst, level, plan)
     listen.notify_resolve(listener, m, cost)
     return cost

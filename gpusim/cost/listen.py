@@ -12,18 +12,14 @@ The costing imports no listener: validation (``gpusim.reproduce.row_draws``), th
 listener may implement only some hooks (``on_draw`` alone is the common case); ``Listener`` is
 a base class whose hooks do nothing, ``Listeners`` tells several at once.
 
-Transitional: ``ambient(listener)`` makes a listener watch every costing call in its ``with``
-block that was passed none (``watching`` sets it up around a technique's ``run``), for a
-``run()`` without the ``listener`` keyword and for costing calls that do not pass it on yet.
-It goes when every costing call passes its listener down.
+There is no ambient listener: a draw is heard by the listener its caller passed, so the frame
+graph passes it to the draws it costs only to say what leaving them out saved, too.
 """
 from __future__ import annotations
 
-import contextlib
 import inspect
-from contextvars import ContextVar
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Iterator, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -116,21 +112,8 @@ class Listeners(Listener):
                 return
 
 
-_AMBIENT: ContextVar[object | None] = ContextVar("gpusim_ambient_listener", default=None)
-
-
-@contextlib.contextmanager
-def ambient(listener) -> Iterator[None]:
-    """Transitional: ``listener`` watches the costing calls in the block that were given none."""
-    token = _AMBIENT.set(listener)
-    try:
-        yield
-    finally:
-        _AMBIENT.reset(token)
-
-
 def takes_listener(fn) -> bool:
-    """Whether ``fn`` (a technique's ``run``) takes a ``listener`` keyword (transitional)."""
+    """Whether ``fn`` (a technique's ``run``) takes a ``listener`` keyword."""
     try:
         params = inspect.signature(fn).parameters
     except (TypeError, ValueError):
@@ -138,23 +121,10 @@ def takes_listener(fn) -> bool:
     return "listener" in params or any(p.kind is p.VAR_KEYWORD for p in params.values())
 
 
-@contextlib.contextmanager
-def watching(fn, listener) -> Iterator[dict]:
-    """The keywords to call ``fn`` (a technique's ``run``) with so that ``listener`` hears all
-    its costing: ``listener`` passed down when ``fn`` takes it, and ambient for the block, so
-    that a draw costed without it being passed on (a ``run`` without the keyword; a saving
-    estimate the frame graph costs with none) is heard too. Transitional: once every costing
-    call passes its listener on, the ambient part goes. No listener: no keywords, no ambient."""
-    if listener is None:
-        yield {}
-        return
-    with ambient(listener):
-        yield {"listener": listener} if takes_listener(fn) else {}
-
-
-def effective(listener):
-    """The listener a costing call tells: the one passed, else the ambient one (or None)."""
-    return listener if listener is not None else _AMBIENT.get()
+def run_keywords(fn, listener) -> dict:
+    """The keywords to call ``fn`` (a technique's ``run``) with so that ``listener`` hears its
+    costing: ``listener`` where ``fn`` takes one (a technique file may not), else none."""
+    return {"listener": listener} if listener is not None and takes_listener(fn) else {}
 
 
 def notify_draw(listener, machine: Machine, run: DrawRun, cost: DrawCost) -> None:
