@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from gpusim import pipeline
+from gpusim import cost, pipeline
 from gpusim.frame import FrameResult, LeftOut, PassCost
 from gpusim.graph import GPU, UNNEEDED, Derived, FrameGraph, Node
 from gpusim.machines import Machine
@@ -32,7 +32,7 @@ def _draw_pass(machine: Machine, node: Node, level: str, listener, rejected: boo
         return pipeline.cost_tiled_pass(machine, ep, node.tile_px, level, mask, **_kw(listener))
     if mask is not None:
         ep = pipeline.restrict(ep, mask)
-    return PassCost(ep.name, (pipeline.cost_draw(machine, ep.run, level, **_kw(listener)),))
+    return PassCost(ep.name, (cost.cost_draw(machine, ep.run, level, **_kw(listener)),))
 
 
 def _resolve_steps(machine: Machine, node: Node, resources, level: str, listener) -> list:
@@ -40,7 +40,7 @@ def _resolve_steps(machine: Machine, node: Node, resources, level: str, listener
     for r in resources:
         i = node.writes.index(r.name)
         name = f"{node.name}_resolve" + (f"_{r.name}" if i else "")
-        out.append(pipeline.cost_resolve(machine, name, r.width, r.height, r.format, r.format, level,
+        out.append(cost.cost_resolve(machine, name, r.width, r.height, r.format, r.format, level,
                                          **_kw(listener)))
     return out
 
@@ -106,7 +106,7 @@ def execute(graph: FrameGraph, machine: Machine, level: str, listener=None) -> E
             passes = node_passes(machine, node, derived.resolves.get(node.name, ()), level, listener)
             by_node[node.name] = passes
             for name, run in node.listing_runs.items():
-                listings[name] = pipeline.program(run, machine).listing()
+                listings[name] = cost.program(run, machine).listing()
             if node.reject is not None and node.evaluated is not None:
                 whole = _draw_pass(machine, node, level, listener, rejected=False)
                 shaded = sum(p.total_clk for p in passes) - sum(

@@ -1,9 +1,10 @@
 """Evaluated passes and their costs: the shared step between a technique's images and its frame.
 
 A technique evaluates its draws once (images and traces are machine-independent) as
-``EvaluatedPass`` records, then ``cost_passes`` costs them on a machine at a level: each draw,
-followed on Xenos by the resolve of each of its targets into a texture when the pass needs them
-(RSX renders straight into memory and needs none).
+``EvaluatedPass`` records and declares them on its frame graph (``gpusim.graph``), which decides
+their resolves; ``gpusim.execute`` costs them here: a pass as one draw (``restrict``: only the
+pixels Hi-stencil or classification let through) or as one draw per screen tile
+(``cost_tiled_pass``).
 
 Every function takes an optional ``listener`` (``gpusim.cost.listen``): it is told each draw
 and resolve as it is costed, a tile draw of ``cost_tiled_pass`` included.
@@ -14,7 +15,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from gpusim.cost import cost_draw, cost_resolve, program, uses_real_lines
+from gpusim.cost import cost_draw, program, uses_real_lines
 from gpusim.draw import DrawRun, LineCache, LineKey, RenderTarget, sum_costs
 from gpusim.frame import PassCost
 from gpusim.machines import Machine
@@ -24,9 +25,11 @@ from gpusim.units.coverage import VECTOR_EDGE_PX, Coverage
 
 @dataclass(frozen=True)
 class EvaluatedPass:
+    """A pass's draw evaluated once (its pixels, trace and fetch coordinates): what a technique
+    declares on the frame graph, which decides its resolves and whether it runs at all."""
+
     name: str
     run: DrawRun
-    resolve: bool = True
 
 
 def restrict(ep: EvaluatedPass, mask: np.ndarray) -> EvaluatedPass:
@@ -35,26 +38,6 @@ def restrict(ep: EvaluatedPass, mask: np.ndarray) -> EvaluatedPass:
     d = ep.run.draw
     cov = Coverage(d.coverage.width, d.coverage.height, mask)
     return replace(ep, run=replace(ep.run, draw=replace(d, coverage=cov), lines=LineCache()))
-
-
-def cost_pass(machine: Machine, ep: EvaluatedPass, level: str, *, listener=None) -> PassCost:
-    """A draw, then on Xenos one resolve per render target when the pass needs its results as
-    textures (each MRT is a surface of its own in EDRAM and resolves on its own)."""
-    steps = [cost_draw(machine, ep.run, level, listener=listener)]
-    if ep.resolve and machine.gpu == "xenos":
-        for i, rt in enumerate(ep.run.draw.targets):
-            name = f"{ep.name}_resolve" + (f"_{rt.name}" if i else "")
-            steps.append(cost_resolve(machine, name, rt.width, rt.height, rt.format, rt.format, level,
-                                      listener=listener))
-    return PassCost(ep.name, tuple(steps))
-
-
-def cost_passes(machine: Machine, evaluated, level: str, *, listener=None
-                ) -> tuple[list[PassCost], dict[str, str]]:
-    """Each evaluated pass costed (``cost_pass``), and the listing of each pass's program."""
-    passes = [cost_pass(machine, ep, level, listener=listener) for ep in evaluated]
-    listings = {ep.name: program(ep.run, machine).listing() for ep in evaluated}
-    return passes, listings
 
 
 def split_tiles(ep: EvaluatedPass, tile_px: int, keep: np.ndarray | None = None) -> list[EvaluatedPass]:

@@ -139,7 +139,7 @@ def _draw(name, fn, sp, textures: dict, target_fmt: str, size, coverage=None, bl
     draw = Draw(name, fn, sp, bindings, texels,
                 [RenderTarget(name, get_format(target_fmt), w, h, blend)], cov,
                 {} if dest is None else {0: dest})
-    return EvaluatedPass(name, run_draw(draw), resolve=blend == "none")
+    return EvaluatedPass(name, run_draw(draw))
 
 
 def _camera_terms(gb, size):

@@ -7,7 +7,7 @@ mini-frustum (sky tiles get none). C: one pixel per (group of 4 lights, tile) te
 spheres against the tile's frustum into an A8R8G8B8 texture, resolved and read back.
 
 Everything here is evaluated once per G-buffer and light list (machine-independent); the costs
-come from the same draws through ``cost_passes``.
+come from the same draws, declared on the technique's frame graph.
 """
 from __future__ import annotations
 
@@ -96,7 +96,7 @@ def evaluate_classification(gb, tile_px: int) -> tuple[tuple[EvaluatedPass, ...]
         draw = Draw(f"classify_{k + 1}_{w}x{h}", shader, {"uv_scale": scale}, tex, texels, targets,
                     Coverage(w, h))
         run = run_draw(draw)
-        passes.append(EvaluatedPass(draw.name, run, resolve=True))
+        passes.append(EvaluatedPass(draw.name, run))
         tex = {"bits": TextureBinding("bits", bits_f, w, h),
                "minmax": TextureBinding("minmax", mm_f, w, h)}
         texels = {"bits": run.outputs[0], "minmax": run.outputs[1]}
@@ -173,4 +173,4 @@ def evaluate_culling(planes: np.ndarray, sky_tiles: np.ndarray, lights_view: np.
     run = run_draw(draw)
     out = np.where(mask[..., None], run.outputs[0], 0.0) > 0.5
     visible = out.reshape(tiles, cols * shaders.LIGHTS_PER_TEXEL)[:, :n]
-    return EvaluatedPass(draw.name, run, resolve=True), Culling(visible, cols)
+    return EvaluatedPass(draw.name, run), Culling(visible, cols)

@@ -266,7 +266,7 @@ def _evaluate(p: Params, per_draw: int):
                     Coverage(inp.width, inp.height))
         run = run_draw(draw)
         hdr = hdr + np.where(gb.sky[..., None], 0.0, run.outputs[0][..., :3])
-        done.append(EvaluatedPass(name, run, resolve=False))
+        done.append(EvaluatedPass(name, run))
     return {"lit": tonemap(hdr, gb, load_scene(p.scene).sky_color)}, tuple(done)
 
 

@@ -119,7 +119,7 @@ def section(out: Path, data: ReportData) -> list[str]:
           "tile's mini-frustum. Light: 8 lights of one type in every tile (the rows light every "
           "tile; by default all-sky tiles get no draw), the loop on aL, one draw per tile as the "
           "talk issues them, each costed on its own.", ""]
-    from gpusim.pipeline import cost_passes as _cost
+    from gpusim.cost import cost_draw
 
     from gpusim.published import load_published
 
@@ -133,7 +133,7 @@ def section(out: Path, data: ReportData) -> list[str]:
     for spec in (False, True):
         prm = make_params(td.Params, {**every, "specular": spec})
         _, done = td.evaluate(prm, td.lights_per_draw(x360, "point"))
-        merged.append(x360.clk_to_ms(sum(q.total_clk for q in _cost(x360, done, MAIN_LEVEL)[0])))
+        merged.append(x360.clk_to_ms(sum(cost_draw(x360, ep.run, MAIN_LEVEL).total_clk for ep in done)))
     md += [f"A 32x32 tile is 16 vectors over 3 SIMDs, so its draw takes 6 vector-times on the "
            f"busiest SIMD where 16/3 = 5.33 is the average. Costed as one merged full-screen draw "
            f"instead, the point row would be {merged[0]:.3f} ms ({100 * (merged[0] / p_pt - 1):+.1f}%) "

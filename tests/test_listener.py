@@ -124,12 +124,16 @@ def test_a_draw_of_no_pixel_is_told_too():
 
 
 def test_a_listener_may_have_only_on_draw():
+    from gpusim.execute import execute
+    from gpusim.graph import FrameGraph
+
     ep = pipeline.EvaluatedPass("taps", make_run(3, 32, 16))
+    g = FrameGraph("one_pass")
+    g.gpu("taps", ep)
+    g.output(*ep.run.draw.targets[0].name.split())
     only = OnlyDraws()
-    pc = pipeline.cost_pass(MACHINES["x360"], ep, "analytic", listener=only)
+    (pc,) = execute(g, MACHINES["x360"], "analytic", listener=only).passes
     assert [s.kind for s in pc.steps] == ["shader", "resolve"] and only.names == ["synthetic"]
-    passes, _ = pipeline.cost_passes(MACHINES["x360"], [ep, ep], "analytic", listener=only)
-    assert len(passes) == 2 and only.names == ["synthetic"] * 3
 
 
 def test_resolves_are_told_with_their_record():

@@ -121,11 +121,11 @@ def test_ten_thousand_lights_cull_with_sensible_costs():
     ep, cul = tc.evaluate_culling(planes, cls.sky_tiles, spheres)
     assert cul.columns == 2500 and cul.visible.shape == (15, 10_000)
     assert cul.readback_bytes == 15 * 2500 * 4
-    from gpusim.pipeline import cost_pass
+    from gpusim.cost import cost_draw
 
     few, _ = tc.evaluate_culling(planes, cls.sky_tiles, spheres[:8])
-    big, small = cost_pass(X360, ep, "vector"), cost_pass(X360, few, "vector")
-    assert math.isfinite(X360.clk_to_ms(big.total_clk)) and big.total_clk > 100 * small.steps[0].total_clk
+    big, small = cost_draw(X360, ep.run, "vector"), cost_draw(X360, few.run, "vector")
+    assert math.isfinite(big.ms) and big.total_clk > 100 * small.total_clk
 
 
 def test_every_light_count_and_all_sky_run_without_error():
@@ -236,11 +236,15 @@ def test_ten_thousand_scene_lights_are_culled_and_lit_without_error():
     assert cull.steps[0].pixels > 0 and f.notes["cpu_jobs"]["light_refs"] > 0
 
 
-def test_the_reports_bandwidth_solve_meets_its_target_and_says_when_it_cannot():
+def test_the_reports_bandwidth_solve_meets_its_target_and_says_when_it_cannot(main_rows):
+    from gpusim.levels import MAIN_LEVEL
+    from gpusim.report import ReportData
+    from gpusim.reproduce import LevelRun
     from passes.tiled_report import DS_ROW, TEX_CAP, _row_at, _solve_cap
 
+    data = ReportData({MAIN_LEVEL: LevelRun(MAIN_LEVEL, list(main_rows.values()), 0.0)}, [], {}, {})
     x360 = load_machine("x360")
-    need = _solve_cap(DS_ROW, x360, 1.35)
+    need = _solve_cap(data, DS_ROW, x360, 1.35)
     assert 1.0 < need < x360[TEX_CAP]
-    assert _row_at(DS_ROW, x360, {TEX_CAP: need}) == pytest.approx(1.35, rel=1e-4)
-    assert _solve_cap(DS_ROW, x360, 1e6) is None  # no bandwidth above 1 GB/s makes DS that slow
+    assert _row_at(data, DS_ROW, x360, {TEX_CAP: need}) == pytest.approx(1.35, rel=1e-4)
+    assert _solve_cap(data, DS_ROW, x360, 1e6) is None  # no bandwidth above 1 GB/s makes DS that slow
