@@ -15,3 +15,18 @@ def main_rows():
     by_id = {r.id: r for r in rows}
     assert len(by_id) == len(rows), "a row id is predicted twice"
     return by_id
+
+
+@pytest.fixture(scope="session")
+def rows_at():
+    """``rows_at(level)``: row id -> RowResult at ``level``, predicted once per test session (the
+    slow tests of several files read the same levels)."""
+    from gpusim.reproduce import predict_rows
+
+    cache: dict[str, dict] = {}
+
+    def get(level: str) -> dict:
+        if level not in cache:
+            cache[level] = {r.id: r for r in predict_rows(level)}
+        return cache[level]
+    return get

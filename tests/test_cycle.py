@@ -23,7 +23,7 @@ from gpusim.errors import GpusimError
 from gpusim.levels import LEVELS, MAIN_LEVEL
 from gpusim.machines import load_machine
 from gpusim import reproduce
-from gpusim.reproduce import parse_levels, predict_rows
+from gpusim.reproduce import parse_levels
 from gpusim.shader.formats import get_format
 from gpusim.shader.ir import TextureBinding
 from gpusim.units import issue
@@ -149,10 +149,10 @@ def row_draws():
 
 
 @pytest.mark.slow
-def test_rows_agree_with_vector(row_draws):
+def test_rows_agree_with_vector(row_draws, rows_at):
     """Every published row (and withheld prediction): cycle within 10% of vector, no exception."""
     vec_rows, _ = row_draws
-    cyc = {r.id: r for r in predict_rows("cycle")}
+    cyc = rows_at("cycle")
     assert set(cyc) == {r.id for r in vec_rows}
     for r in vec_rows:
         c = cyc[r.id]

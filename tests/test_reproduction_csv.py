@@ -35,7 +35,5 @@ def test_main_level_rows_are_the_committed_ones(main_rows):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("level", [lv for lv in LEVELS if lv != MAIN_LEVEL])
-def test_every_level_rows_are_the_committed_ones(level):
-    from gpusim.reproduce import predict_rows
-
-    _compare(predict_rows(level), level)
+def test_every_level_rows_are_the_committed_ones(level, rows_at):
+    _compare(list(rows_at(level).values()), level)
