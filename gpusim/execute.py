@@ -16,23 +16,14 @@ from gpusim.graph import GPU, UNNEEDED, Derived, FrameGraph, Node
 from gpusim.machines import Machine
 
 
-def has_edram(machine: Machine) -> bool:
-    """Whether the machine renders into EDRAM (and so resolves targets it later samples)."""
-    return machine.has_edram
-
-
-def _kw(listener) -> dict:
-    return {} if listener is None else {"listener": listener}
-
-
 def _draw_pass(machine: Machine, node: Node, level: str, listener, rejected: bool) -> PassCost:
     """A node's draw: as issued (``rejected``: only what its rejection lets through) or whole."""
     ep, mask = node.evaluated, (node.reject.mask if (rejected and node.reject) else None)
     if node.tile_px:
-        return pipeline.cost_tiled_pass(machine, ep, node.tile_px, level, mask, **_kw(listener))
+        return pipeline.cost_tiled_pass(machine, ep, node.tile_px, level, mask, listener=listener)
     if mask is not None:
         ep = pipeline.restrict(ep, mask)
-    return PassCost(ep.name, (cost.cost_draw(machine, ep.run, level, **_kw(listener)),))
+    return PassCost(ep.name, (cost.cost_draw(machine, ep.run, level, listener=listener),))
 
 
 def _resolve_steps(machine: Machine, node: Node, resources, level: str, listener) -> list:
@@ -41,7 +32,7 @@ def _resolve_steps(machine: Machine, node: Node, resources, level: str, listener
         i = node.writes.index(r.name)
         name = f"{node.name}_resolve" + (f"_{r.name}" if i else "")
         out.append(cost.cost_resolve(machine, name, r.width, r.height, r.format, r.format, level,
-                                         **_kw(listener)))
+                                     listener=listener))
     return out
 
 
@@ -82,7 +73,7 @@ def execute(graph: FrameGraph, machine: Machine, level: str, listener=None) -> E
     """Cost the live nodes of ``graph`` and record what was left out, in declaration order:
     unneeded nodes (one record per reason), rejected tiles or pixels (one per rejection label,
     summed over the nodes that share it), then the technique's declared skips."""
-    edram = has_edram(machine)
+    edram = machine.has_edram
     derived = graph.derive(edram)
     live = {n.name for n in derived.live}
     by_node: dict[str, list[PassCost]] = {}
@@ -114,8 +105,7 @@ def execute(graph: FrameGraph, machine: Machine, level: str, listener=None) -> E
                 note("reject:" + node.reject.what, node.reject.what, node.reject.why,
                      whole.total_clk - shaded)
         else:
-            resolves = derived.resolved_on_culled(node, graph) if edram else ()
-            resolves = tuple(r for r in resolves if r.format is not None)
+            resolves = derived.resolved_on_culled(node) if edram else ()
             saved = _clk(node_passes(machine, node, resolves, level, listener))
             why = node.skip_why or (graph.why_no_output if not graph.outputs and node.why_unneeded
                                     == UNNEEDED else node.why_unneeded)

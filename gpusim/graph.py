@@ -114,7 +114,7 @@ class Derived:
     resolves: dict[str, tuple[Resource, ...]]
     writer_of: dict[tuple[str, str], str]  # (reader node, resource) -> writer node
 
-    def resolved_on_culled(self, node: Node, graph: "FrameGraph") -> tuple[Resource, ...]:
+    def resolved_on_culled(self, node: Node) -> tuple[Resource, ...]:
         """The resolves a left-out node would have needed: each texture it writes."""
         return tuple(r for r in node.targets.values() if r.kind == TEXTURE and r.format is not None)
 

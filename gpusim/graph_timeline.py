@@ -16,18 +16,12 @@ from gpusim.timeline import Schedule, Timeline, machine_timeline
 STREAM = "stream"
 
 
-def kicks(machine) -> tuple[str, ...]:
-    """The ways ``machine``'s GPU can start a CPU job: a MEMEXPORT token (Xenos) and a callback."""
-    return tuple(machine.cpu_kicks)
-
-
 def _timeline(machine, graph, ex, kick: str | None) -> Timeline:
     live = {n.name for n in ex.derived.live}
     graph_nodes = [n for n in graph.nodes if n.name in live]
     tl = machine_timeline(machine)
     cpu_threads = machine.cpu.job_threads
     task_of: dict[str, object] = {}  # node name -> timeline task
-    gpu_tasks: dict[str, object] = {}
     stage_nodes: list[list] = []
     for n in graph_nodes:  # consecutive GPU nodes of one stage form one task
         if n.kind == GPU and n.name in ex.by_node:
@@ -52,14 +46,13 @@ def _timeline(machine, graph, ex, kick: str | None) -> Timeline:
             task = tl.task(first.label, "gpu", max(clk, 1) if kicks_cpu else clk, after=after)
             for n in group:
                 task_of[n.name] = (task, GPU)
-                gpu_tasks[n.name] = task
         elif first.kind == READBACK:
             srcs = {writer.get((first.name, r)) for r in first.reads} - {None}
             after = []
             for s in sorted(srcs):
-                if s not in gpu_tasks:
+                g, kind = task_of.get(s, (None, None))
+                if kind != GPU:
                     continue
-                g = gpu_tasks[s]
                 dur_clk = g.duration_tick // tl.clocks.ticks_per_clk("gpu")
                 after.append(tl.memexport_token(g, dur_clk) if kick == "memexport" else tl.callback(g))
             size = sum(graph.resources[w].size_bytes for w in first.writes)
@@ -82,4 +75,4 @@ def frame_timelines(graph, ex, machine) -> dict[str, Schedule]:
     one (``stream``) of the GPU passes in order."""
     if not any(n.kind == READBACK for n in ex.derived.live):
         return {STREAM: _timeline(machine, graph, ex, None).run()}
-    return {k: _timeline(machine, graph, ex, k).run() for k in kicks(machine)}
+    return {k: _timeline(machine, graph, ex, k).run() for k in machine.cpu_kicks}

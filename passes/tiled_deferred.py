@@ -394,8 +394,7 @@ def _light_culled(graph: FrameGraph, p: Params, machine: Machine, cls, cul, ligh
         fewest = min(d.run.draw.params["count"] for d in full)
 
         def saved_clk(m, lv, listener):
-            kw = {} if listener is None else {"listener": listener}
-            return dark * min(cost_draw(m, d.run, lv, **kw).total_clk for d in full
+            return dark * min(cost_draw(m, d.run, lv, listener=listener).total_clk for d in full
                               if d.run.draw.params["count"] == fewest)
         graph.skip(f"lighting of {dark} sky-free tiles", "no light reaches them (culling read-back): "
                    f"no draw is issued; saved at least the cheapest {fewest}-light tile draw each",

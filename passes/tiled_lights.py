@@ -107,9 +107,8 @@ def cost_tiles(machine: Machine, draws: list[TileDraw], level: str, specular: bo
                listener=None) -> list[PassCost]:
     """One pass per light type: its tile draws costed one by one and summed."""
     by_kind: dict[str, list[DrawCost]] = {}
-    kw = {} if listener is None else {"listener": listener}
     for d in draws:
-        by_kind.setdefault(d.kind, []).append(cost_draw(machine, d.run, level, **kw))
+        by_kind.setdefault(d.kind, []).append(cost_draw(machine, d.run, level, listener=listener))
     suffix = "_spec" if specular else ""
     return [PassCost(f"light_{kind}{suffix}",
                      (sum_costs(f"light_{kind}{suffix} x{len(costs)} draws", costs, machine, level),))
