@@ -55,7 +55,7 @@ def _cmd_reproduce(args) -> int:
     if out_dir is not None:
         write_report(out_dir, progress=not args.json)
     level = args.level or MAIN_LEVEL
-    rows = predict_rows(level) + not_set_up_rows(level)
+    rows = predict_rows(level, keep_evaluations=out_dir is not None) + not_set_up_rows(level)
     if args.json:
         print(json.dumps([r.to_json() for r in rows], indent=1))
         return 0
@@ -103,6 +103,9 @@ def _cmd_run(args) -> int:
     params = make_params(tech.Params, psets)
     for note in inapplicable(params, psets):
         print(f"gpusim: note: {note}", file=sys.stderr)
+    from gpusim import budget
+
+    budget.check(tech, params)
     out_dir = _prepare_out(args.out) if args.out else None
     from gpusim.cost.listen import run_keywords
     from gpusim.issue_trace import IssueRecorder, write_issue_trace

@@ -58,29 +58,46 @@ def run_row(tech, row, machine: Machine, level: str, *, listener=None) -> tuple[
 
 
 def predict_rows(level: str = MAIN_LEVEL, machines: dict[str, Machine] | None = None,
-                 ids: list[str] | None = None, *, listener=None) -> list[RowResult]:
-    """Every covered row (or those of ``ids``) predicted at ``level``; ``listener`` is told every
-    draw and resolve costed on the way."""
+                 ids: list[str] | None = None, *, listener=None,
+                 keep_evaluations: bool = True) -> list[RowResult]:
+    """Every covered row (or those of ``ids``) predicted at ``level``, in the published order;
+    ``listener`` is told every draw and resolve costed on the way. The rows are run technique
+    by technique, so that with ``keep_evaluations=False`` each technique's kept evaluations
+    (``technique.forget``) are dropped once its rows are done: the peak memory is then the
+    largest technique's, not the sum of all."""
+    from gpusim.technique import forget
+
     check_level(level)
     machines = dict(machines or {})
     published = load_published()
+    wanted = [(rid, tech, row) for rid, (tech, row) in all_rows().items() if ids is None or rid in ids]
+    order = {rid: k for k, (rid, _, _) in enumerate(wanted)}
+    by_tech: dict[str, list] = {}
+    for item in wanted:
+        by_tech.setdefault(item[1].NAME, []).append(item)
     out = []
-    for rid, (tech, row) in all_rows().items():
-        if ids is not None and rid not in ids:
-            continue
-        if row.machine not in machines:
-            machines[row.machine] = load_machine(row.machine)
-        pred, frame = run_row(tech, row, machines[row.machine], level, listener=listener)
-        pub: Published | None = published.get(rid)
-        out.append(RowResult(
-            rid, tech.NAME, row.machine, level, pred,
-            None if pub is None else pub.value,
-            bool(pub and pub.withheld),
-            None if pub is None else pub.error_pct(pred),
-            row_bottleneck(frame, row.metric, tech),
-            None if pub is None else pub.blind_prediction,
-            None if pub is None else pub.blind_error_pct))
-    return out
+    for items in by_tech.values():
+        for rid, tech, row in items:
+            out.append(_predict(rid, tech, row, machines, level, listener, published))
+        if not keep_evaluations:
+            forget(items[0][1])
+    return sorted(out, key=lambda r: order[r.id])
+
+
+def _predict(rid: str, tech, row, machines: dict, level: str, listener, published) -> RowResult:
+    """One row's prediction beside its published figure."""
+    if row.machine not in machines:
+        machines[row.machine] = load_machine(row.machine)
+    pred, frame = run_row(tech, row, machines[row.machine], level, listener=listener)
+    pub: Published | None = published.get(rid)
+    return RowResult(
+        rid, tech.NAME, row.machine, level, pred,
+        None if pub is None else pub.value,
+        bool(pub and pub.withheld),
+        None if pub is None else pub.error_pct(pred),
+        row_bottleneck(frame, row.metric, tech),
+        None if pub is None else pub.blind_prediction,
+        None if pub is None else pub.blind_error_pct)
 
 
 def not_set_up_rows(level: str = MAIN_LEVEL) -> list[RowResult]:

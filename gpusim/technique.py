@@ -247,6 +247,16 @@ def _registry() -> dict[str, object]:
     return _REGISTRY
 
 
+def forget(tech: ModuleType) -> None:
+    """Drop what a technique module keeps between runs: every ``functools.lru_cache`` at its
+    top level (its evaluated images, traces and cache lines), so a caller that is done with the
+    technique (``gpusim reproduce`` after its rows) does not hold them to the end."""
+    for value in vars(tech).values():
+        clear = getattr(value, "cache_clear", None)
+        if callable(clear) and hasattr(value, "cache_info"):
+            clear()
+
+
 def names() -> list[str]:
     """The registered technique names, in entry-point order."""
     return list(_registry())

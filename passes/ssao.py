@@ -150,9 +150,28 @@ def _camera_terms(gb, size):
     return cam, (tan_x, tan_y), proj_px
 
 
-@lru_cache(maxsize=16)
 def evaluate(p: Params):
-    """``evaluate_gbuffer`` on the scene's G-buffer, cached by parameters."""
+    """``evaluate_gbuffer`` on the scene's G-buffer, cached by the parameters the evaluation
+    reads (``evaluation_params``): the same AO on both machines is evaluated once."""
+    return _evaluate(evaluation_params(p))
+
+
+def evaluation_params(p: Params) -> Params:
+    """``p`` with the fields the evaluation never reads set to their defaults: the HBAO fields
+    unless the method is HBAO, the sample count when it is, and what only the frame graph reads
+    (``enabled``, ``bilateral_hi_stencil``)."""
+    d = Params()
+    keep = {"enabled": d.enabled, "bilateral_hi_stencil": d.bilateral_hi_stencil}
+    if p.method == "hbao":
+        keep["samples"] = d.samples
+    else:
+        keep.update(hbao_directions=d.hbao_directions, hbao_steps=d.hbao_steps,
+                    hbao_scale=d.hbao_scale, hbao_layout=d.hbao_layout)
+    return replace(p, **keep)
+
+
+@lru_cache(maxsize=16)
+def _evaluate(p: Params):
     return evaluate_gbuffer(gbuffer(p), p)
 
 
@@ -250,7 +269,7 @@ def frame_graph(p: Params, machine: Machine) -> tuple[FrameGraph, dict]:
     composite into the lighting buffer with sky tiles rejected by Hi-stencil. The composite is
     the frame's output; with AO off nothing is asked for and every pass is left out."""
     p = machine_layout(p, machine)
-    images, passes, extras, size = evaluate(replace(p, bilateral_hi_stencil=False))
+    images, passes, extras, size = evaluate(p)
     gb = gbuffer(p)
     tile = (int(machine["hiz_tile_w_px"]), int(machine["hiz_tile_h_px"]))
     mask = hiz.surviving_pixels(~gb.sky, *tile)

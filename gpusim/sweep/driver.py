@@ -87,6 +87,7 @@ def run_sweep(spec: str | Path | dict | SweepSpec, out: str | Path | None = None
         rows = backends.run_dask(tasks, client)
     else:
         n = min(workers or backends.default_workers(), max(1, len(todo)))
+        _check_memory(todo, n)
         rows = backends.run_serial(tasks) if n == 1 else backends.run_pool(tasks, n)
     bar = tqdm(total=len(points), initial=len(points) - len(todo), unit="pt", desc=spec.name,
                disable=not progress, file=sys.stderr, dynamic_ncols=True)
@@ -107,3 +108,20 @@ def run_sweep(spec: str | Path | dict | SweepSpec, out: str | Path | None = None
     df.attrs.update({"points": len(points), "already_done": len(points) - len(todo),
                      "run_now": len(todo), "results": str(out) if out else None})
     return df
+
+
+def _check_memory(todo, workers: int) -> None:
+    """Refuse, before any point runs, a sweep whose largest point (by its technique's estimate,
+    ``gpusim.budget``) times the local workers running at once exceeds the memory available."""
+    from gpusim import budget, technique
+    from gpusim.params import make_params
+
+    largest = None
+    for p in todo:
+        tech = technique.get(p.technique)
+        est = budget.estimate(tech, make_params(tech.Params, dict(p.params)))
+        if est is not None and (largest is None or est.peak_bytes > largest[1].peak_bytes):
+            largest = (tech, est, p)
+    if largest is not None:
+        tech, _, p = largest
+        budget.check(tech, make_params(tech.Params, dict(p.params)), copies=workers)

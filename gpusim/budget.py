@@ -1,0 +1,69 @@
+"""A run's peak memory, estimated from its sizes before it starts, against what the machine has.
+
+A technique may provide ``peak_bytes(p) -> MemoryEstimate``: the resident memory its run at
+parameters ``p`` reaches, from the sizes in ``p`` (frame pixels, lights, samples), and the
+parameters that set it. ``check`` refuses, as one line naming those parameters, a run the
+machine cannot hold, before any image is computed, instead of letting it swap or be killed
+half-way. The memory available is the kernel's ``MemAvailable`` (or ``GPUSIM_MEMORY_BYTES``,
+which a test or a shared machine can set lower). A technique without an estimate is not checked.
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+from gpusim.errors import GpusimError
+
+ENV_LIMIT = "GPUSIM_MEMORY_BYTES"
+GB = 1 << 30
+
+
+@dataclass(frozen=True)
+class MemoryEstimate:
+    """A run's estimated peak resident bytes, what it is at (``at``: "1280x720, 1000 lights")
+    and the parameters that set it (``lower``), the ones a user can turn down."""
+
+    peak_bytes: int
+    at: str
+    lower: tuple[str, ...]
+
+
+def available_bytes() -> int:
+    """Bytes a run may use: ``GPUSIM_MEMORY_BYTES`` when set, else the kernel's estimate of
+    memory available without swapping, else the physical memory."""
+    env = os.environ.get(ENV_LIMIT)
+    if env:
+        try:
+            value = int(float(env))
+        except ValueError:
+            raise GpusimError(f"{ENV_LIMIT}={env!r}: expected a number of bytes") from None
+        if value <= 0:
+            raise GpusimError(f"{ENV_LIMIT}={env!r}: expected a positive number of bytes")
+        return value
+    meminfo = Path("/proc/meminfo")
+    if meminfo.exists():
+        for line in meminfo.read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) * 1024
+    return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+
+
+def estimate(tech, p) -> MemoryEstimate | None:
+    """The technique's estimate for ``p``, or None when it gives none."""
+    fn = getattr(tech, "peak_bytes", None)
+    return None if fn is None else fn(p)
+
+
+def check(tech, p, copies: int = 1) -> MemoryEstimate | None:
+    """Refuse (``GpusimError``) a run whose estimated peak, ``copies`` at once (a sweep's
+    workers), exceeds the memory available; return the estimate otherwise."""
+    est = estimate(tech, p)
+    if est is None:
+        return None
+    need, have = est.peak_bytes * copies, available_bytes()
+    if need > have:
+        times = f" x {copies} workers" if copies > 1 else ""
+        raise GpusimError(f"{tech.NAME} at {est.at} needs about {est.peak_bytes / GB:.1f} GB{times}, "
+                          f"more than the {have / GB:.1f} GB available: lower {' or '.join(est.lower)}")
+    return est
