@@ -16,7 +16,7 @@ import numpy as np
 from gpusim.errors import GpusimError
 from gpusim.shader import ir
 from gpusim.shader.ir import Src, TextureBinding
-from gpusim.shader.sample import sample, texel_coords
+from gpusim.shader.sample import fetch, sample, texel_coords
 
 _SWZ = "xyzw"
 
@@ -368,6 +368,11 @@ class EvalBackend(Backend):
         _check_sampler(filter, address)
         b = self.texture(tex)
         data = self.texels[tex]
+        wrap = address == "wrap"
+        if data.ndim == 3 and data.dtype == np.float32 and uv.data.ndim >= 2:
+            u, v, out = fetch(data, uv.data, (b.width, b.height), offset, filter, wrap, signed)
+            self.fetch_coords.append((u, v))
+            return Val(self, out, b.format.channels)
         u = uv.data[..., 0].astype(np.float64) * b.width + offset[0]
         v = uv.data[..., 1].astype(np.float64) * b.height + offset[1]
         u, v = texel_coords(u, v, b.width, b.height, wrap=address == "wrap")

@@ -6,7 +6,10 @@ model choice, tested for its effect on the blur in tests/test_blur_kernels.py).
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
 BILINEAR_WEIGHT_BITS = 8
 
@@ -51,3 +54,120 @@ def sample(texels: np.ndarray, u: np.ndarray, v: np.ndarray, filt: str, wrap: bo
     top = texels[iv0, iu0] * (1 - fu) + texels[iv0, iu1] * fu
     bot = texels[iv1, iu0] * (1 - fu) + texels[iv1, iu1] * fu
     return (top * (1 - fv) + bot * fv).astype(np.float32)
+
+
+@njit(cache=True)
+def _npy_mod(a, n):
+    """``np.mod`` of float64 ``a`` by a positive float64 ``n``, as numpy computes it (fmod, then
+    moved into the divisor's sign; a tiny negative ``a`` can give exactly ``n``)."""
+    if 0.0 < a < n:
+        return a
+    m = np.fmod(a, n)
+    if m != 0.0:
+        if m < 0.0:
+            m += n
+    else:
+        m = 0.0
+    return m
+
+
+@njit(cache=True)
+def _address(c, size, wrap):
+    """``texel_coords`` of one float64 coordinate: NaN -> 0, +inf -> ``size``, -inf -> 0,
+    then wrapped or clipped to one texel past each edge."""
+    if c != c:
+        c = 0.0
+    elif c == math.inf:
+        c = size
+    elif c == -math.inf:
+        c = 0.0
+    if wrap:
+        return _npy_mod(c, size)
+    if c < -1.0:
+        return -1.0
+    if c > size + 1.0:
+        return size + 1.0
+    return c
+
+
+@njit(cache=True)
+def _fix(i, size, wrap):
+    """A texel index wrapped (non-negative modulo) or clamped into [0, size)."""
+    if wrap:
+        r = i % size
+        if r < 0:
+            r += size
+        return r
+    if i < 0:
+        return 0
+    if i > size - 1:
+        return size - 1
+    return i
+
+
+@njit(cache=True)
+def _fetch_kernel(uv, scale_u, scale_v, off_u, off_v, bind_w, bind_h, texels, bilinear, wrap,
+                  signed, cu, cv, out):
+    """Every pixel of one fetch: the coordinate arithmetic of ``EvalBackend.tfetch`` (float64),
+    the float32 coordinates it records, then ``sample`` (which re-applies ``texel_coords``) with
+    float32 filtering; ``signed`` maps the result to [-1, 1] in float32."""
+    h, w, nc = texels.shape
+    scale = float(1 << BILINEAR_WEIGHT_BITS)
+    one = np.float32(1.0)
+    two = np.float32(2.0)
+    fw, fh = float(w), float(h)
+    for p in range(uv.shape[0]):
+        u = _address(np.float64(uv[p, 0]) * scale_u + off_u, float(bind_w), wrap)
+        v = _address(np.float64(uv[p, 1]) * scale_v + off_v, float(bind_h), wrap)
+        cu[p] = np.float32(u)
+        cv[p] = np.float32(v)
+        u = _address(u, fw, wrap)
+        v = _address(v, fh, wrap)
+        if not bilinear:
+            iu = _fix(np.int64(np.floor(u)), w, wrap)
+            iv = _fix(np.int64(np.floor(v)), h, wrap)
+            for c in range(nc):
+                t = texels[iv, iu, c]
+                out[p, c] = t * two - one if signed else t
+            continue
+        su = u - 0.5
+        sv = v - 0.5
+        fu0 = np.floor(su)
+        fv0 = np.floor(sv)
+        fu = np.float32(np.rint((su - fu0) * scale) / scale)
+        fv = np.float32(np.rint((sv - fv0) * scale) / scale)
+        iu0 = np.int64(fu0)
+        iv0 = np.int64(fv0)
+        iu1 = _fix(iu0 + 1, w, wrap)
+        iv1 = _fix(iv0 + 1, h, wrap)
+        iu0 = _fix(iu0, w, wrap)
+        iv0 = _fix(iv0, h, wrap)
+        gu = one - fu
+        gv = one - fv
+        for c in range(nc):
+            top = texels[iv0, iu0, c] * gu + texels[iv0, iu1, c] * fu
+            bot = texels[iv1, iu0, c] * gu + texels[iv1, iu1, c] * fu
+            t = top * gv + bot * fv
+            out[p, c] = t * two - one if signed else t
+
+
+def fetch(texels: np.ndarray, uv: np.ndarray, size: tuple[int, int], offset, filt: str,
+          wrap: bool = False, signed: bool = False):
+    """One texture fetch over every pixel: ``uv`` (..., >= 2 float32, the [0, 1] coordinates)
+    scaled by the bound ``size`` (width, height) and moved by ``offset`` texels.
+
+    Returns (u, v, texels): the float32 texel-space coordinates the address unit sees
+    (``texel_coords``) and the ``sample`` of ``texels`` there (``u.shape + (C,)`` float32,
+    mapped to [-1, 1] when ``signed``), bit for bit what those two numpy functions give, in one
+    pass without their float64 temporaries."""
+    lead = uv.shape[:-1]
+    flat = uv.reshape(-1, uv.shape[-1])
+    n = flat.shape[0]
+    nc = texels.shape[2]
+    cu = np.empty(n, np.float32)
+    cv = np.empty(n, np.float32)
+    out = np.empty((n, nc), np.float32)
+    _fetch_kernel(flat, float(size[0]), float(size[1]), float(offset[0]), float(offset[1]),
+                  int(size[0]), int(size[1]), texels, filt == "bilinear", bool(wrap), bool(signed),
+                  cu, cv, out)
+    return cu.reshape(lead), cv.reshape(lead), out.reshape(lead + (nc,))
