@@ -14,7 +14,7 @@ from typing import Callable
 import numpy as np
 
 from gpusim.errors import GpusimError
-from gpusim.shader import ir
+from gpusim.shader import evalops, ir
 from gpusim.shader.ir import Src, TextureBinding
 from gpusim.shader.sample import fetch, sample, texel_coords
 
@@ -342,10 +342,10 @@ class EvalBackend(Backend):
     def swizzle(self, v, swz):
         n = v.data.shape[-1]
         idx = [min(_SWZ.index(c), n - 1) for c in swz]
-        return Val(self, v.data[..., idx], len(swz))
+        return Val(self, _pick(v.data, idx), len(swz))
 
     def _negate(self, v):
-        return Val(self, -v.data, v.comps)
+        return Val(self, _uniform_map(np.negative, v.data), v.comps)
 
     def _combine(self, vals):
         shape = (self.height, self.width)
@@ -354,6 +354,9 @@ class EvalBackend(Backend):
 
     def _alu(self, opcode, *srcs):
         a = [s.data for s in srcs]
+        lead = _uniform_lead(a)
+        if lead is not None:  # every operand is one value per component: compute it once
+            a = [x[(slice(0, 1),) * len(lead)] for x in a]
         with np.errstate(all="ignore"):
             out = _EVAL[opcode](*a)
         out = np.asarray(out, dtype=np.float32)
@@ -362,6 +365,8 @@ class EvalBackend(Backend):
         comps = _result_comps(opcode, srcs)
         if opcode in ir.REDUCING or opcode == "mova":
             out = out[..., :1]
+        if lead is not None:
+            out = np.broadcast_to(out, lead + out.shape[-1:])
         return Val(self, out, comps)
 
     def tfetch(self, tex, uv, offset=(0.0, 0.0), filter="point", address="clamp", signed=False):
@@ -413,6 +418,37 @@ def _clamp_index(k: int, n: int) -> int:
     return min(max(k, 0), n - 1)
 
 
+def _is_uniform(a: np.ndarray) -> bool:
+    """Whether ``a`` (..., c) holds one value per component, broadcast over every pixel."""
+    return a.ndim >= 2 and not any(a.strides[:-1])
+
+
+def _uniform_lead(arrays) -> tuple | None:
+    """The common leading (pixel) shape of ``arrays`` when every one is uniform, else None."""
+    lead = arrays[0].shape[:-1]
+    if all(_is_uniform(x) and x.shape[:-1] == lead for x in arrays):
+        return lead
+    return None
+
+
+def _uniform_map(f, a: np.ndarray) -> np.ndarray:
+    """Elementwise ``f`` of ``a``, computed once per component when ``a`` is uniform."""
+    if _is_uniform(a):
+        return np.broadcast_to(f(a[(slice(0, 1),) * (a.ndim - 1)]), a.shape)
+    return f(a)
+
+
+def _pick(a: np.ndarray, idx: list[int]) -> np.ndarray:
+    """Components ``idx`` of ``a`` (..., c): a view when they are consecutive or ``a`` is
+    uniform, the copy of fancy indexing otherwise; the same values either way."""
+    k = len(idx)
+    if idx == list(range(idx[0], idx[0] + k)):
+        return a[..., idx[0]:idx[0] + k]
+    if _is_uniform(a):
+        return np.broadcast_to(a[(0,) * (a.ndim - 1)][idx], a.shape[:-1] + (k,))
+    return a[..., idx]
+
+
 _FLT_MAX = np.finfo(np.float32).max
 
 
@@ -430,9 +466,10 @@ def _saturate(x):
 def _dot(a, b):
     """Sum of the component products, added in component order, without a strided reduction
     over the last axis."""
-    out = a[..., 0] * b[..., 0]
+    out = np.multiply(a[..., 0], b[..., 0])
+    term = np.empty_like(out)
     for k in range(1, a.shape[-1]):
-        out = out + a[..., k] * b[..., k]
+        np.add(out, np.multiply(a[..., k], b[..., k], out=term), out=out)
     return out
 
 
@@ -445,10 +482,21 @@ def _binary(f):
     return lambda a, b: f(*_bcast(a, b))
 
 
+def _arith(op: int):
+    """add, mul or mad: the one-pass kernel, or numpy's broadcasting where it does not apply."""
+    def run(*srcs):
+        out = evalops.arith(op, *srcs)
+        if out is not None:
+            return out
+        x = _bcast(*srcs)
+        return x[0] + x[1] if op == evalops.ADD else x[0] * x[1] if op == evalops.MUL else x[0] * x[1] + x[2]
+    return run
+
+
 _EVAL: dict[str, Callable] = {
-    "add": _binary(np.add),
-    "mul": _binary(np.multiply),
-    "mad": lambda a, b, c: (lambda x, y, z: x * y + z)(*_bcast(a, b, c)),
+    "add": _arith(evalops.ADD),
+    "mul": _arith(evalops.MUL),
+    "mad": _arith(evalops.MAD),
     "dp3": lambda a, b: _dot(*_bcast(a[..., :3], b[..., :3])),
     "dp4": lambda a, b: _dot(*_bcast(a, b)),
     "min": _binary(np.minimum),
