@@ -60,6 +60,10 @@ def test_fetch_is_bit_identical_to_texel_coords_then_sample(size, filt, wrap, ch
             want = _reference(texels, uv, size, offset, filt, wrap, signed)
             for g, r in zip(got, want):
                 _same(g, r)
+    bound = (w + 1, 2 * h)  # a binding whose size is not the texel array's
+    for g, r in zip(fetch(texels, uv, bound, (0.5, -0.5), filt, wrap, False),
+                    _reference(texels, uv, bound, (0.5, -0.5), filt, wrap, False)):
+        _same(g, r)
 
 
 def test_fetch_on_real_images_and_strided_uv():

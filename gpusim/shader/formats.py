@@ -31,10 +31,11 @@ class Format:
     def quantize(self, values: np.ndarray) -> np.ndarray:
         """Float values -> the stored representation (uint8 for unorm, float16/32 for float)."""
         v = np.asarray(values, dtype=np.float32)
+        if self.kind == "unorm":  # fmax/fmin take NaN and -inf to 0, +inf to 1: nan_to_num + clip
+            v = np.fmin(np.fmax(v, np.float32(0.0)), np.float32(1.0))
+            return np.rint(v * np.float32(255.0)).astype(np.uint8)
         big = np.float32(65504.0) if self.kind == "float16" else np.finfo(np.float32).max
         v = np.nan_to_num(v, nan=0.0, posinf=big, neginf=-big)
-        if self.kind == "unorm":
-            return np.rint(np.clip(v, 0.0, 1.0) * 255.0).astype(np.uint8)
         if self.kind == "unorm24":
             return np.rint(np.clip(v.astype(np.float64), 0.0, 1.0) * D24_MAX).astype(np.uint32)
         if self.kind == "float16":

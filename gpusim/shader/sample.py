@@ -113,6 +113,8 @@ def _fetch_kernel(uv, scale_u, scale_v, off_u, off_v, bind_w, bind_h, texels, bi
     float32 filtering; ``signed`` maps the result to [-1, 1] in float32."""
     h, w, nc = texels.shape
     scale = float(1 << BILINEAR_WEIGHT_BITS)
+    inv_scale = 1.0 / scale  # a power of two: multiplying by it is dividing, exactly
+    same = bind_w == w and bind_h == h
     one = np.float32(1.0)
     two = np.float32(2.0)
     fw, fh = float(w), float(h)
@@ -121,8 +123,12 @@ def _fetch_kernel(uv, scale_u, scale_v, off_u, off_v, bind_w, bind_h, texels, bi
         v = _address(np.float64(uv[p, 1]) * scale_v + off_v, float(bind_h), wrap)
         cu[p] = np.float32(u)
         cv[p] = np.float32(v)
-        u = _address(u, fw, wrap)
-        v = _address(v, fh, wrap)
+        if not same:
+            u = _address(u, fw, wrap)
+            v = _address(v, fh, wrap)
+        elif wrap:  # addressing again is the identity on [0, size), and size wraps to 0
+            u = 0.0 if u == fw else u
+            v = 0.0 if v == fh else v
         if not bilinear:
             iu = _fix(np.int64(np.floor(u)), w, wrap)
             iv = _fix(np.int64(np.floor(v)), h, wrap)
@@ -134,8 +140,8 @@ def _fetch_kernel(uv, scale_u, scale_v, off_u, off_v, bind_w, bind_h, texels, bi
         sv = v - 0.5
         fu0 = np.floor(su)
         fv0 = np.floor(sv)
-        fu = np.float32(np.rint((su - fu0) * scale) / scale)
-        fv = np.float32(np.rint((sv - fv0) * scale) / scale)
+        fu = np.float32(np.rint((su - fu0) * scale) * inv_scale)
+        fv = np.float32(np.rint((sv - fv0) * scale) * inv_scale)
         iu0 = np.int64(fu0)
         iv0 = np.int64(fv0)
         iu1 = _fix(iu0 + 1, w, wrap)
