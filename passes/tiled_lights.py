@@ -15,12 +15,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from gpusim import progress
-from gpusim.draw import Draw, DrawCost, RenderTarget, cost_draw, run_draw, sum_costs
+from gpusim.draw import Draw, DrawCost, DrawRun, LineCache, RenderTarget, cost_draw, sum_costs
+from gpusim.errors import GpusimError
 from gpusim.frame import PassCost
 from gpusim.machines import Machine
 from gpusim.shader.formats import get_format
 from gpusim.shader.ir import TextureBinding
-from gpusim.shader.lang import trace_shader
+from gpusim.shader.lang import EvalBackend, trace_shader
 from gpusim.units.coverage import Coverage
 from passes import tiled_lighting_shaders as shaders
 
@@ -72,35 +73,129 @@ def evaluate_tiles(inputs: Inputs, lights: list[dict], visible: np.ndarray, tile
                    per_draw: dict[str, int], specular: bool, indexing: str
                    ) -> tuple[np.ndarray, list[TileDraw]]:
     """Every tile's light draws (``visible``: tiles x lights, from the culling) and the summed
-    HDR image they compute."""
+    HDR image they compute. The draws of one light type and light count differ only in their
+    rectangle and constants: they are evaluated together (``run_tile_draws``), each pixel with
+    its own tile's lights, giving every draw exactly what its own evaluation would."""
     W, H = inputs.width, inputs.height
-    hdr = np.zeros((H, W, 3), np.float32)
-    cache: dict[tuple, tuple] = {}
-    draws: list[TileDraw] = []
-    kinds = [lt["kind"] for lt in lights]
-    for t in progress.bar(range(visible.shape[0]), desc="tile light draws", unit="tile"):
+    kinds = np.array([lt["kind"] for lt in lights])
+    table = {kind: _light_table(kind, lights, kinds) for kind in shaders.LIGHT_TYPES}
+    plan: list[tuple[str, int, Draw]] = []
+    for t in range(visible.shape[0]):
         j, i = divmod(t, tiles_x)
         x0, y0 = i * tile_px, j * tile_px
         w, h = min(tile_px, W - x0), min(tile_px, H - y0)
         if w <= 0 or h <= 0:
             continue
+        seen = np.flatnonzero(visible[t])
         for kind in shaders.LIGHT_TYPES:
-            ids = [k for k in np.flatnonzero(visible[t]) if kinds[k] == kind]
+            ids = seen[kinds[seen] == kind]
             for c in range(0, len(ids), per_draw[kind]):
-                chunk = [lights[k] for k in ids[c:c + per_draw[kind]]]
-                sp = light_params(inputs, kind, specular, chunk, indexing)
-                key = (kind, len(chunk))
+                chunk = ids[c:c + per_draw[kind]]
+                sp = {**light_params(inputs, kind, specular, [], indexing), "count": len(chunk),
+                      "constants": table[kind][chunk].reshape(-1, 4)}
                 name = f"light_{kind}{'_spec' if specular else ''}"
-                if key not in cache:
-                    cache[key] = (trace_shader(name, shaders.light, inputs.textures, **sp), {})
-                trace, programs = cache[key]
-                draw = Draw(name, shaders.light, sp, inputs.textures, inputs.texels,
-                            [RenderTarget("hdr", get_format(HDR_FORMAT), w, h)], Coverage(w, h),
-                            viewport=(x0, y0, W, H))
-                run = run_draw(draw, trace, programs)
-                hdr[y0:y0 + h, x0:x0 + w] += run.outputs[0][..., :3]
-                draws.append(TileDraw(kind, t, run))
-    return hdr, draws
+                plan.append((kind, t, Draw(name, shaders.light, sp, inputs.textures, inputs.texels,
+                                           [RenderTarget("hdr", get_format(HDR_FORMAT), w, h)],
+                                           Coverage(w, h), viewport=(x0, y0, W, H))))
+    groups: dict[tuple[str, int], list[int]] = {}
+    for n, (kind, _, draw) in enumerate(plan):
+        groups.setdefault((kind, draw.params["count"]), []).append(n)
+    runs: list = [None] * len(plan)
+    for (kind, count), members in progress.bar(list(groups.items()), desc="tile light draws",
+                                               unit="group"):
+        first = plan[members[0]][2]
+        trace = trace_shader(first.name, shaders.light, inputs.textures, **first.params)
+        programs: dict = {}
+        for b in range(0, len(members), BATCH_DRAWS):
+            batch = members[b:b + BATCH_DRAWS]
+            for n, run in zip(batch, run_tile_draws([plan[n][2] for n in batch], trace, programs,
+                                                    "constants", tile_px)):
+                runs[n] = run
+    _share_fetch_lines(runs)
+    hdr = np.zeros((H, W, 3), np.float32)
+    for run in runs:
+        x0, y0 = run.draw.viewport[:2]
+        hdr[y0:y0 + run.draw.coverage.height, x0:x0 + run.draw.coverage.width] += run.outputs[0][..., :3]
+    return hdr, [TileDraw(kind, t, run) for (kind, t, _), run in zip(plan, runs)]
+
+
+BATCH_DRAWS = 64  # tile draws evaluated together: big enough to amortise, small enough to stay in cache
+
+
+def _light_table(kind: str, lights: list[dict], kinds: np.ndarray) -> np.ndarray:
+    """(lights, registers per light, 4): each light's constants (rows of the other kinds'
+    lights left zero), so that a chunk's constants are the rows of its light indices."""
+    per = shaders.CONSTS_PER_LIGHT[kind]
+    out = np.zeros((len(lights), per, 4), np.float32)
+    ids = np.flatnonzero(kinds == kind)
+    if len(ids):
+        out[ids] = shaders.light_constants(kind, [lights[k] for k in ids]).reshape(len(ids), per, 4)
+    return out
+
+
+def run_tile_draws(draws: list[Draw], trace, programs: dict, batched: str, tile_px: int) -> list[DrawRun]:
+    """``run_draw`` of many draws of one shader that differ only in their viewport rectangle
+    (at most ``tile_px`` square, no coverage mask, no blend) and in the constant array passed as
+    parameter ``batched``: one evaluation over their rectangles packed one below the other
+    (each padded to ``tile_px`` square), every pixel with its own screen uv (the float32
+    arithmetic of ``EvalBackend._uv``) and its own draw's constants (batched constants), cut
+    back into one ``DrawRun`` per draw with the outputs, fetch coordinates and a0 indices its
+    own evaluation gives. The draws share ``trace`` and ``programs``."""
+    d0, n = draws[0], len(draws)
+    sw, sh = d0.viewport[2:]
+    local = np.arange(tile_px, dtype=np.float32)
+    x0 = np.array([np.float32(d.viewport[0] + 0.5) for d in draws], np.float32)
+    y0 = np.array([np.float32(d.viewport[1] + 0.5) for d in draws], np.float32)
+    uv = np.empty((n, tile_px, tile_px, 2), np.float32)
+    uv[..., 0] = ((local[None, :] + x0[:, None]) / np.float32(max(sw, 1)))[:, None, :]
+    uv[..., 1] = ((local[None, :] + y0[:, None]) / np.float32(max(sh, 1)))[:, :, None]
+    rows = np.repeat(np.arange(n), tile_px * tile_px).reshape(n * tile_px, tile_px)
+    params = {**d0.params, batched: np.stack([d.params[batched] for d in draws])}
+    sh_ = EvalBackend(d0.name, d0.textures, d0.texels, tile_px, n * tile_px,
+                      uv=uv.reshape(n * tile_px, tile_px, 2), const_rows=rows)
+    d0.shader(sh_, **params)
+    executed = tuple(trace.executed_fetches())
+    if len(executed) != len(sh_.fetch_coords):
+        raise GpusimError(f"draw {d0.name}: its shader ran {len(sh_.fetch_coords)} fetches where "
+                          f"its trace runs {len(executed)} (the trace is of another shader?)")
+    outs = {}
+    for i, rt in enumerate(d0.targets):
+        if i in sh_.outputs:
+            data = np.broadcast_to(sh_.outputs[i], (n * tile_px, tile_px, sh_.outputs[i].shape[-1]))
+            outs[i] = rt.format.round_trip(data[..., : rt.format.channels]).reshape(
+                n, tile_px, tile_px, -1)
+    coords = [(u.reshape(n, tile_px, tile_px), v.reshape(n, tile_px, tile_px)) for u, v in sh_.fetch_coords]
+    a0 = {k: [a.reshape(n, tile_px, tile_px) for a in trips] for k, trips in sh_.a0_indices.items()}
+    out = []
+    for r, d in enumerate(draws):
+        w, h = d.coverage.width, d.coverage.height
+
+        def cut(a, r=r, w=w, h=h):
+            return a[r] if (w, h) == (tile_px, tile_px) else np.ascontiguousarray(a[r, :h, :w])
+        out.append(DrawRun(d, trace, {i: cut(o) for i, o in outs.items()},
+                           [(cut(u), cut(v)) for u, v in coords], programs,
+                           {k: [cut(a) for a in trips] for k, trips in a0.items()},
+                           fetch_entry_ops=executed))
+    return out
+
+
+def _share_fetch_lines(runs: list[DrawRun]) -> None:
+    """Draws on one tile fetch the G-buffer at the same coordinates (the fetches precede the
+    light loop): they get the same coordinate arrays and one store of the lines counted from
+    them (``LineCache.fetch`` and ``distinct``), so each tile's lines are counted once, whichever
+    of its draws is costed first. Only draws whose fetch ops (texture, filter, in entry order)
+    and coordinates are equal share."""
+    first: dict[tuple, DrawRun] = {}
+    for run in runs:
+        ops = {op.id: op for op in run.trace.ops}
+        key = (run.draw.viewport, tuple((ops[o].texture, ops[o].filter, ops[o].address)
+                                        for o in run.fetch_entry_ops))
+        base = first.setdefault(key, run)
+        if base is run or not all(np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+                                  for a, b in zip(base.fetch_coords, run.fetch_coords)):
+            continue
+        run.fetch_coords = base.fetch_coords
+        run.lines = LineCache(fetch=base.lines.fetch, distinct=base.lines.distinct)
 
 
 def cost_tiles(machine: Machine, draws: list[TileDraw], level: str, specular: bool,

@@ -310,11 +310,19 @@ class EvalBackend(Backend):
     """Computes the image: every value is a float32 array of shape (height, width, comps)."""
 
     def __init__(self, name, textures, texels: dict[str, np.ndarray], width: int, height: int,
-                 viewport: tuple[int, int, int, int] | None = None):
+                 viewport: tuple[int, int, int, int] | None = None, uv: np.ndarray | None = None,
+                 const_rows: np.ndarray | None = None):
+        """``uv`` ((height, width, 2) float32), when given, is each pixel's own interpolant in
+        place of the viewport's grid, and ``const_rows`` ((height, width) int) each pixel's row
+        of a batched constant array (``consts`` with a leading per-draw axis): together they
+        evaluate many draws of one shader that differ in their rectangle and constants as one
+        (the draws' pixels packed side by side), each pixel computing what its own draw would."""
         super().__init__(name, textures)
         self.texels = texels
         self.width, self.height = width, height
         self.viewport = viewport or (0, 0, width, height)
+        self.pixel_uv = uv
+        self.const_rows = const_rows
         self.outputs: dict[int, np.ndarray] = {}
         self.fetch_coords: list[tuple[np.ndarray, np.ndarray]] = []
         self.a0_indices: dict[int, list[np.ndarray]] = {}  # read id -> register per pixel, per run
@@ -325,7 +333,9 @@ class EvalBackend(Backend):
     def _uv(self) -> np.ndarray:
         """Pixel centres in the screen's [0, 1] range: a draw over a ``viewport`` rectangle
         (x0, y0, screen width, screen height) sees the screen's coordinates, as a quad over one
-        tile does."""
+        tile does. Given per-pixel ``uv`` (batched draws), those."""
+        if self.pixel_uv is not None:
+            return self.pixel_uv
         x0, y0, sw, sh = self.viewport
         x = (np.arange(self.width, dtype=np.float32) + np.float32(x0 + 0.5)) / np.float32(max(sw, 1))
         y = (np.arange(self.height, dtype=np.float32) + np.float32(y0 + 0.5)) / np.float32(max(sh, 1))
@@ -391,7 +401,27 @@ class EvalBackend(Backend):
         self._next_a0_read = after
         return carried
 
+    def consts(self, name, values) -> ConstArray:
+        """As ``Backend.consts``; ``values`` of shape (draws, registers, comps) are batched
+        constants: one array of ``registers`` registers (what the trace declares) whose contents
+        each pixel reads from its own draw's row (``const_rows``)."""
+        arr = np.asarray(values, dtype=np.float32)
+        if arr.ndim != 3:
+            return super().consts(name, values)
+        if self.const_rows is None:
+            raise GpusimError(f"shader {self.name}: batched constants {name!r} without per-pixel rows")
+        if arr.shape[2] < 4:
+            full = np.zeros(arr.shape[:2] + (4,), np.float32)
+            full[..., :arr.shape[2]] = arr
+            arr = full
+        reg = self._next_const
+        self._next_const += arr.shape[1]
+        self._declare_const(name, reg, arr.shape[1])
+        return BatchedConstArray(self, name, reg, arr)
+
     def const_read(self, arr, index):
+        if isinstance(arr, BatchedConstArray):
+            return self._batched_const_read(arr, index)
         shape = (self.height, self.width, 4)
         if isinstance(index, LoopIndex):
             k = index.value + index.offset
@@ -402,6 +432,26 @@ class EvalBackend(Backend):
             self.a0_indices.setdefault(self._a0_read_id(), []).append(a0)
             return Val(self, arr.values[a0], 4)
         return Val(self, np.broadcast_to(arr.values[_clamp_index(int(index), len(arr))], shape), 4)
+
+    def _batched_const_read(self, arr: "BatchedConstArray", index) -> Val:
+        """``const_read`` of batched constants: the register each pixel's draw would read
+        (static, ``aL + k`` or per-pixel ``a0 + k``, clamped alike), from its own row."""
+        rows = self.const_rows
+        if isinstance(index, AddressIndex):
+            a0 = np.nan_to_num(index.reg.data[..., 0].astype(np.float64), nan=0.0) + index.offset
+            a0 = np.clip(np.rint(a0), 0, len(arr) - 1).astype(np.int64)
+            self.a0_indices.setdefault(self._a0_read_id(), []).append(a0)
+            return Val(self, arr.values[rows, a0], 4)
+        k = index.value + index.offset if isinstance(index, LoopIndex) else int(index)
+        return Val(self, np.take(arr.values[:, _clamp_index(k, len(arr))], rows, axis=0), 4)
+
+
+class BatchedConstArray(ConstArray):
+    """A constant array of many draws at once (``values``: draws x registers x 4): its length
+    is a draw's register count; ``EvalBackend`` reads it per pixel through ``const_rows``."""
+
+    def __len__(self) -> int:
+        return self.values.shape[1]
 
 
 def _clamp_index(k: int, n: int) -> int:
