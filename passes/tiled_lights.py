@@ -15,13 +15,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from gpusim import progress
-from gpusim.draw import Draw, DrawCost, RenderTarget, cost_draw, run_draw, sum_costs
+from gpusim.cost import uses_real_lines
+from gpusim.draw import Draw, DrawCost, DrawRun, LineCache, LineKey, RenderTarget, cost_draw, sum_costs
+from gpusim.errors import GpusimError
 from gpusim.frame import PassCost
 from gpusim.machines import Machine
 from gpusim.shader.formats import get_format
 from gpusim.shader.ir import TextureBinding
-from gpusim.shader.lang import trace_shader
-from gpusim.units.coverage import Coverage
+from gpusim.shader.lang import EvalBackend, trace_shader
+from gpusim.units import texture
+from gpusim.units.coverage import VECTOR_EDGE_PX, Coverage
 from passes import tiled_lighting_shaders as shaders
 
 HDR_FORMAT = "A16B16G16R16F"
@@ -72,40 +75,137 @@ def evaluate_tiles(inputs: Inputs, lights: list[dict], visible: np.ndarray, tile
                    per_draw: dict[str, int], specular: bool, indexing: str
                    ) -> tuple[np.ndarray, list[TileDraw]]:
     """Every tile's light draws (``visible``: tiles x lights, from the culling) and the summed
-    HDR image they compute."""
+    HDR image they compute. The draws of one light type and light count differ only in their
+    rectangle and constants: they are evaluated together (``run_tile_draws``), each pixel with
+    its own tile's lights, giving every draw exactly what its own evaluation would."""
     W, H = inputs.width, inputs.height
-    hdr = np.zeros((H, W, 3), np.float32)
-    cache: dict[tuple, tuple] = {}
-    draws: list[TileDraw] = []
-    kinds = [lt["kind"] for lt in lights]
-    for t in progress.bar(range(visible.shape[0]), desc="tile light draws", unit="tile"):
+    kinds = np.array([lt["kind"] for lt in lights])
+    table = {kind: _light_table(kind, lights, kinds) for kind in shaders.LIGHT_TYPES}
+    plan: list[tuple[str, int, Draw]] = []
+    for t in range(visible.shape[0]):
         j, i = divmod(t, tiles_x)
         x0, y0 = i * tile_px, j * tile_px
         w, h = min(tile_px, W - x0), min(tile_px, H - y0)
         if w <= 0 or h <= 0:
             continue
+        seen = np.flatnonzero(visible[t])
         for kind in shaders.LIGHT_TYPES:
-            ids = [k for k in np.flatnonzero(visible[t]) if kinds[k] == kind]
+            ids = seen[kinds[seen] == kind]
             for c in range(0, len(ids), per_draw[kind]):
-                chunk = [lights[k] for k in ids[c:c + per_draw[kind]]]
-                sp = light_params(inputs, kind, specular, chunk, indexing)
-                key = (kind, len(chunk))
+                chunk = ids[c:c + per_draw[kind]]
+                sp = {**light_params(inputs, kind, specular, [], indexing), "count": len(chunk),
+                      "constants": table[kind][chunk].reshape(-1, 4)}
                 name = f"light_{kind}{'_spec' if specular else ''}"
-                if key not in cache:
-                    cache[key] = (trace_shader(name, shaders.light, inputs.textures, **sp), {})
-                trace, programs = cache[key]
-                draw = Draw(name, shaders.light, sp, inputs.textures, inputs.texels,
-                            [RenderTarget("hdr", get_format(HDR_FORMAT), w, h)], Coverage(w, h),
-                            viewport=(x0, y0, W, H))
-                run = run_draw(draw, trace, programs)
-                hdr[y0:y0 + h, x0:x0 + w] += run.outputs[0][..., :3]
-                draws.append(TileDraw(kind, t, run))
-    return hdr, draws
+                plan.append((kind, t, Draw(name, shaders.light, sp, inputs.textures, inputs.texels,
+                                           [RenderTarget("hdr", get_format(HDR_FORMAT), w, h)],
+                                           Coverage(w, h), viewport=(x0, y0, W, H))))
+    groups: dict[tuple[str, int], list[int]] = {}
+    for n, (kind, _, draw) in enumerate(plan):
+        groups.setdefault((kind, draw.params["count"]), []).append(n)
+    runs: list = [None] * len(plan)
+    for (kind, count), members in progress.bar(list(groups.items()), desc="tile light draws",
+                                               unit="group"):
+        first = plan[members[0]][2]
+        trace = trace_shader(first.name, shaders.light, inputs.textures, **first.params)
+        programs: dict = {}
+        for b in range(0, len(members), BATCH_DRAWS):
+            batch = members[b:b + BATCH_DRAWS]
+            for n, run in zip(batch, run_tile_draws([plan[n][2] for n in batch], trace, programs,
+                                                    "constants", tile_px)):
+                runs[n] = run
+    _share_fetch_lines(runs)
+    hdr = np.zeros((H, W, 3), np.float32)
+    for run in runs:
+        x0, y0 = run.draw.viewport[:2]
+        hdr[y0:y0 + run.draw.coverage.height, x0:x0 + run.draw.coverage.width] += run.outputs[0][..., :3]
+    return hdr, [TileDraw(kind, t, run) for (kind, t, _), run in zip(plan, runs)]
+
+
+BATCH_DRAWS = 64  # tile draws evaluated together: big enough to amortise, small enough to stay in cache
+
+
+def _light_table(kind: str, lights: list[dict], kinds: np.ndarray) -> np.ndarray:
+    """(lights, registers per light, 4): each light's constants (rows of the other kinds'
+    lights left zero), so that a chunk's constants are the rows of its light indices."""
+    per = shaders.CONSTS_PER_LIGHT[kind]
+    out = np.zeros((len(lights), per, 4), np.float32)
+    ids = np.flatnonzero(kinds == kind)
+    if len(ids):
+        out[ids] = shaders.light_constants(kind, [lights[k] for k in ids]).reshape(len(ids), per, 4)
+    return out
+
+
+def run_tile_draws(draws: list[Draw], trace, programs: dict, batched: str, tile_px: int) -> list[DrawRun]:
+    """``run_draw`` of many draws of one shader that differ only in their viewport rectangle
+    (at most ``tile_px`` square, no coverage mask, no blend) and in the constant array passed as
+    parameter ``batched``: one evaluation over their rectangles packed one below the other
+    (each padded to ``tile_px`` square), every pixel with its own screen uv (the float32
+    arithmetic of ``EvalBackend._uv``) and its own draw's constants (batched constants), cut
+    back into one ``DrawRun`` per draw with the outputs, fetch coordinates and a0 indices its
+    own evaluation gives. The draws share ``trace`` and ``programs``."""
+    d0, n = draws[0], len(draws)
+    sw, sh = d0.viewport[2:]
+    local = np.arange(tile_px, dtype=np.float32)
+    x0 = np.array([np.float32(d.viewport[0] + 0.5) for d in draws], np.float32)
+    y0 = np.array([np.float32(d.viewport[1] + 0.5) for d in draws], np.float32)
+    uv = np.empty((n, tile_px, tile_px, 2), np.float32)
+    uv[..., 0] = ((local[None, :] + x0[:, None]) / np.float32(max(sw, 1)))[:, None, :]
+    uv[..., 1] = ((local[None, :] + y0[:, None]) / np.float32(max(sh, 1)))[:, :, None]
+    rows = np.repeat(np.arange(n), tile_px * tile_px).reshape(n * tile_px, tile_px)
+    params = {**d0.params, batched: np.stack([d.params[batched] for d in draws])}
+    sh_ = EvalBackend(d0.name, d0.textures, d0.texels, tile_px, n * tile_px,
+                      uv=uv.reshape(n * tile_px, tile_px, 2), const_rows=rows)
+    d0.shader(sh_, **params)
+    executed = tuple(trace.executed_fetches())
+    if len(executed) != len(sh_.fetch_coords):
+        raise GpusimError(f"draw {d0.name}: its shader ran {len(sh_.fetch_coords)} fetches where "
+                          f"its trace runs {len(executed)} (the trace is of another shader?)")
+    outs = {}
+    for i, rt in enumerate(d0.targets):
+        if i in sh_.outputs:
+            data = np.broadcast_to(sh_.outputs[i], (n * tile_px, tile_px, sh_.outputs[i].shape[-1]))
+            outs[i] = rt.format.round_trip(data[..., : rt.format.channels]).reshape(
+                n, tile_px, tile_px, -1)
+    coords = [(u.reshape(n, tile_px, tile_px), v.reshape(n, tile_px, tile_px)) for u, v in sh_.fetch_coords]
+    a0 = {k: [a.reshape(n, tile_px, tile_px) for a in trips] for k, trips in sh_.a0_indices.items()}
+    out = []
+    for r, d in enumerate(draws):
+        w, h = d.coverage.width, d.coverage.height
+
+        def cut(a, r=r, w=w, h=h):
+            return a[r] if (w, h) == (tile_px, tile_px) else np.ascontiguousarray(a[r, :h, :w])
+        out.append(DrawRun(d, trace, {i: cut(o) for i, o in outs.items()},
+                           [(cut(u), cut(v)) for u, v in coords], programs,
+                           {k: [cut(a) for a in trips] for k, trips in a0.items()},
+                           fetch_entry_ops=executed))
+    return out
+
+
+def _share_fetch_lines(runs: list[DrawRun]) -> None:
+    """Draws on one tile fetch the G-buffer at the same coordinates (the fetches precede the
+    light loop): they get the same coordinate arrays and one store of the lines counted from
+    them (``LineCache.fetch`` and ``distinct``), so each tile's lines are counted once, whichever
+    of its draws is costed first. Only draws whose fetch ops (texture, filter, in entry order)
+    and coordinates are equal share."""
+    first: dict[tuple, DrawRun] = {}
+    for run in runs:
+        ops = {op.id: op for op in run.trace.ops}
+        key = (run.draw.viewport, tuple((ops[o].texture, ops[o].filter, ops[o].address)
+                                        for o in run.fetch_entry_ops))
+        base = first.setdefault(key, run)
+        if base is run or not all(np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+                                  for a, b in zip(base.fetch_coords, run.fetch_coords)):
+            continue
+        run.fetch_coords = base.fetch_coords
+        run.lines = LineCache(fetch=base.lines.fetch, distinct=base.lines.distinct)
 
 
 def cost_tiles(machine: Machine, draws: list[TileDraw], level: str, specular: bool,
                listener=None) -> list[PassCost]:
-    """One pass per light type: its tile draws costed one by one and summed."""
+    """One pass per light type: its tile draws costed one by one and summed (their fetches'
+    cache lines counted in one pass over the screen first)."""
+    if uses_real_lines(machine, level):
+        _give_tile_lines(machine, [d.run for d in draws])
     by_kind: dict[str, list[DrawCost]] = {}
     for d in draws:
         by_kind.setdefault(d.kind, []).append(cost_draw(machine, d.run, level, listener=listener))
@@ -113,3 +213,46 @@ def cost_tiles(machine: Machine, draws: list[TileDraw], level: str, specular: bo
     return [PassCost(f"light_{kind}{suffix}",
                      (sum_costs(f"light_{kind}{suffix} x{len(costs)} draws", costs, machine, level),))
             for kind, costs in by_kind.items()]
+
+
+def _give_tile_lines(machine: Machine, runs: list[DrawRun]) -> None:
+    """Give every tile draw its fetches' cache lines from one pass over the screen
+    (``texture.lines_per_tile``, the tiles without a draw masked out), the cache
+    ``gpusim.cost.fetch`` reads, instead of one count per tile and fetch entry. Draws of one
+    fetch signature (texture, filter and address of each entry) are counted together; tiles
+    not a multiple of the vector edge, or draws already holding the lines, are left alone."""
+    line_bytes, tile = int(machine["tex_line_bytes"]), int(machine["tex_tile_texels"])
+    groups: dict[tuple, list[DrawRun]] = {}
+    for run in runs:
+        if run.draw.viewport is None or run.draw.coverage.mask is not None:
+            continue
+        ops = {op.id: op for op in run.trace.ops}
+        sig = tuple((ops[o].texture, ops[o].filter, ops[o].address) for o in run.fetch_entry_ops)
+        groups.setdefault((run.draw.viewport[2:], sig), []).append(run)
+    for ((W, H), sig), members in groups.items():
+        tile_px = max(max(r.draw.coverage.width, r.draw.coverage.height) for r in members)
+        if tile_px % VECTOR_EDGE_PX or any(r.draw.viewport[0] % tile_px or r.draw.viewport[1] % tile_px
+                                           for r in members):
+            continue
+        for entry, (tex, filt, _) in enumerate(sig):
+            key = LineKey(entry, line_bytes, tile)
+            todo = [r for r in members if key not in r.lines.fetch]
+            if not todo:
+                continue
+            first: dict[tuple, DrawRun] = {}
+            for r in todo:
+                first.setdefault(r.draw.viewport, r)
+            u, v = np.zeros((H, W), np.float32), np.zeros((H, W), np.float32)
+            mask = np.zeros((H, W), bool)
+            for (x0, y0, _, _), r in first.items():
+                ys = slice(y0, y0 + r.draw.coverage.height)
+                xs = slice(x0, x0 + r.draw.coverage.width)
+                u[ys, xs], v[ys, xs] = r.fetch_coords[entry]
+                mask[ys, xs] = True
+            per_tile = texture.lines_per_tile(u, v, tex, filt, Coverage(W, H, mask), line_bytes, tile,
+                                              tile_px)
+            for r in todo:  # only draws fetching at their tile's first draw's very coordinates
+                base = first[r.draw.viewport]
+                if r.fetch_coords[entry] is base.fetch_coords[entry]:
+                    x0, y0 = r.draw.viewport[:2]
+                    r.lines.give_fetch_lines(key, per_tile[y0 // tile_px, x0 // tile_px])
