@@ -17,6 +17,10 @@ from gpusim.errors import GpusimError
 
 ENV_LIMIT = "GPUSIM_MEMORY_BYTES"
 GB = 1 << 30
+BASE_BYTES = 300 << 20
+"""Resident bytes of a ``gpusim run`` before its first image: the interpreter, numpy, numba and
+the compiled kernels, pandas and matplotlib (measured by ``benchmarks/bench_memory.py``: the
+intercept of its fits, about 230-260 MB on the development machine, rounded up)."""
 
 
 @dataclass(frozen=True)
@@ -27,6 +31,15 @@ class MemoryEstimate:
     peak_bytes: int
     at: str
     lower: tuple[str, ...]
+
+
+def frame_estimate(width: int, height: int, per_px_bytes: float, lower: tuple[str, ...] = ("width", "height"),
+                   extra_bytes: float = 0.0, note: str = "") -> MemoryEstimate:
+    """``BASE_BYTES`` plus ``per_px_bytes`` for each of ``width`` x ``height`` pixels plus
+    ``extra_bytes``: the shape every built-in technique's estimate has (its images, fetch
+    coordinates and cache lines grow with the pixels; light lists with the lights)."""
+    at = f"{width}x{height}" + (f", {note}" if note else "")
+    return MemoryEstimate(int(BASE_BYTES + per_px_bytes * width * height + extra_bytes), at, lower)
 
 
 def available_bytes() -> int:
@@ -65,5 +78,9 @@ def check(tech, p, copies: int = 1) -> MemoryEstimate | None:
     if need > have:
         times = f" x {copies} workers" if copies > 1 else ""
         raise GpusimError(f"{tech.NAME} at {est.at} needs about {est.peak_bytes / GB:.1f} GB{times}, "
-                          f"more than the {have / GB:.1f} GB available: lower {' or '.join(est.lower)}")
+                          f"more than the {have / GB:.1f} GB available: lower {_either(est.lower)}")
     return est
+
+
+def _either(names: tuple[str, ...]) -> str:
+    return names[0] if len(names) == 1 else f"{', '.join(names[:-1])} or {names[-1]}"

@@ -26,6 +26,8 @@ from functools import lru_cache
 
 import numpy as np
 
+from gpusim.budget import MemoryEstimate, frame_estimate
+from gpusim.scene.format import frame_size
 from gpusim.draw import Draw, RenderTarget, run_draw
 from gpusim.execute import run_graph
 from gpusim.frame import FrameResult
@@ -107,6 +109,21 @@ ROWS: list[Row] = [
     Row("ssao_vs_hbao.ssao.x360.time_ratio", {}, "x360", "total_ms", against={"method": "hbao"}),
     Row("bilateral_upsample.ao.x360.total_ms", {"bilateral_upsample": True}, "x360", "bilateral_ms"),
 ]
+
+
+PEAK_PER_PX_BYTES = {"line": (300.0, 20.0), "point": (300.0, 20.0), "hbao": (500.0, 0.0)}
+"""Resident bytes per frame pixel of a run by AO method: (fixed, per AO sample): the G-buffer,
+every pass's output, the fetch coordinates of each sample and the left-out upsample and
+composite; read from ``benchmarks/bench_memory.py``'s fits, rounded up."""
+
+
+def peak_bytes(p: Params) -> MemoryEstimate:
+    """The run's peak memory from its frame size and AO sample count (``gpusim.budget``)."""
+    w, h = frame_size(p.scene, p.width, p.height)
+    fixed, per_sample = PEAK_PER_PX_BYTES[p.method]
+    samples = p.samples + p.samples % 2
+    lower = ("width", "height", "samples") if per_sample else ("width", "height")
+    return frame_estimate(w, h, fixed + per_sample * samples, lower)
 
 
 def _gbuffer(p: Params):

@@ -12,6 +12,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from gpusim.budget import MemoryEstimate, frame_estimate
 from gpusim.draw import Draw, RenderTarget, run_draw
 from gpusim.execute import run_graph
 from gpusim.frame import FrameResult
@@ -48,6 +49,16 @@ ROWS: list[Row] = [
     for m, metrics in (("x360", ("shader_ms", "resolve_ms", "total_ms")), ("ps3", ("total_ms",)))
     for metric in metrics
 ]
+
+
+PEAK_PER_PX_BYTES = 120
+"""Resident bytes per AO-buffer pixel of a run (the input, two passes' outputs, fetch
+coordinates, cache lines): read from ``benchmarks/bench_memory.py``'s fit, rounded up."""
+
+
+def peak_bytes(p: Params) -> MemoryEstimate:
+    """The run's peak memory from its AO buffer's size (``gpusim.budget``)."""
+    return frame_estimate(p.width, p.height, PEAK_PER_PX_BYTES)
 
 
 def metric(frame: FrameResult, name: str) -> float:

@@ -30,6 +30,8 @@ from functools import lru_cache
 
 import numpy as np
 
+from gpusim.budget import MemoryEstimate, frame_estimate
+from gpusim.scene.format import frame_size
 from gpusim.draw import Draw, RenderTarget, cost_draw, run_draw
 from gpusim.execute import run_graph
 from gpusim.frame import FrameResult
@@ -92,6 +94,22 @@ ROWS: list[Row] = [
         against={"indexing": "a0"}),
 ]
 STAGES = {"classification_ms": "classify_", "cull_ms": "cull_", "lighting_ms": "light_"}
+
+
+PEAK_PER_PX_BYTES = 400
+PEAK_PER_LIGHT_BYTES = 60_000
+"""Resident bytes of a run per frame pixel (G-buffer, classification, the light draws' outputs,
+coordinates and lines) and per light of the frame (culling table, light constants, tile
+draws): read from ``benchmarks/bench_memory.py``'s fits, rounded up."""
+
+
+def peak_bytes(p: Params) -> MemoryEstimate:
+    """The run's peak memory from its frame size and light count (``gpusim.budget``)."""
+    w, h = frame_size(p.scene, p.width, p.height)
+    lights = p.extra_lights if p.lights == "culled" else p.lights_per_tile
+    lower = ("width", "height", "extra_lights" if p.lights == "culled" else "lights_per_tile")
+    return frame_estimate(w, h, PEAK_PER_PX_BYTES, lower, PEAK_PER_LIGHT_BYTES * lights,
+                          f"{lights} {'extra ' if p.lights == 'culled' else ''}lights")
 
 
 @lru_cache(maxsize=4)

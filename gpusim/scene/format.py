@@ -487,3 +487,11 @@ def load_scene(name_or_path: str | Path) -> Scene:
     if text not in available_scenes():
         raise GpusimError(f"unknown scene {text!r} (known: {', '.join(available_scenes())})")
     return parse_scene(_read_toml(BUILTIN_DIR / f"{text}.toml"), text, text)
+
+
+def frame_size(scene: str, width: int, height: int) -> tuple[int, int]:
+    """A run's frame size: ``width`` x ``height``, the scene's own where either is 0."""
+    if width and height:
+        return width, height
+    cam = load_scene(scene).camera
+    return width or cam.width, height or cam.height
