@@ -12,13 +12,16 @@ from gpusim.units.coverage import Coverage
 def footprint(u, v, tex, filt):
     """Integer texel coordinates each lane reads: 1 texel (point) or the 2x2 quad (bilinear)."""
     w, h = tex.width, tex.height
+    u = np.nan_to_num(u, nan=0.0, posinf=w, neginf=0.0)
+    v = np.nan_to_num(v, nan=0.0, posinf=h, neginf=0.0)
     if filt == "point":
         xs, ys = np.floor(u)[..., None], np.floor(v)[..., None]
     else:
         x0, y0 = np.floor(u - 0.5), np.floor(v - 0.5)
         xs = np.stack([x0, x0 + 1, x0, x0 + 1], axis=-1)
         ys = np.stack([y0, y0, y0 + 1, y0 + 1], axis=-1)
-    return np.clip(xs, 0, w - 1).astype(np.int64), np.clip(ys, 0, h - 1).astype(np.int64)
+    return (np.clip(xs, 0, w - 1).astype(np.int64),  # clipped as floats: huge values stay in range
+            np.clip(ys, 0, h - 1).astype(np.int64))
 
 
 def brute_force(u, v, tex, filt, cov, line_bytes, tile):
@@ -107,3 +110,48 @@ def test_lines_per_tile_equals_each_tile_counted_on_its_own(filt, masked, size_t
         want_pv, want_unique = texture.lines_per_vector(u[ys, xs], v[ys, xs], tex, filt, cov, 32, 32)
         assert np.array_equal(per_vector, want_pv), (j, i)
         assert np.array_equal(unique, want_unique), (j, i)
+
+
+def _random_case(rng, w, h, filt):
+    """Coordinates mixing in-range, edge, NaN, infinite and huge finite values."""
+    u = rng.uniform(-40, w + 40, (h, w))
+    v = rng.uniform(-40, h + 40, (h, w))
+    special = np.array([np.nan, np.inf, -np.inf, 1e30, -1e30, 2.0 ** 63, -(2.0 ** 70), 0.5, -0.5])
+    pick = rng.random((h, w)) < 0.15
+    u[pick] = rng.choice(special, pick.sum())
+    pick = rng.random((h, w)) < 0.15
+    v[pick] = rng.choice(special, pick.sum())
+    return u, v
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+@pytest.mark.parametrize("filt", ["point", "bilinear"])
+@pytest.mark.parametrize("line,tile", [(32, 32), (64, 32), (48, 32), (32, 5), (16, 8)])
+@pytest.mark.parametrize("size", [(1, 1), (7, 13), (24, 40), (33, 9)])
+def test_kernel_matches_brute_force_on_adversarial_coordinates(dtype, filt, line, tile, size):
+    # NaN, infinities and finite values far past any texture (2**63 and beyond, which an
+    # integer conversion would overflow) read the edge texel; line sizes and tiles that are not
+    # powers of two take the dividing path; float32 coordinates are read without a copy
+    h, w = size
+    rng = np.random.default_rng(h * 100 + w + line + tile)
+    tex = TextureBinding("t", get_format("A8R8G8B8"), 37, 29)
+    u, v = _random_case(rng, w, h, filt)
+    u, v = u.astype(dtype), v.astype(dtype)
+    for mask in (None, rng.random((h, w)) < 0.4):
+        cov = Coverage(w, h, mask)
+        with np.errstate(invalid="ignore", over="ignore"):
+            want, want_all = brute_force(u.astype(np.float64), v.astype(np.float64), tex, filt, cov,
+                                         line, tile)
+        got, got_all = texture.lines_per_vector(u, v, tex, filt, cov, line, tile)
+        np.testing.assert_array_equal(got, want)
+        np.testing.assert_array_equal(got_all, want_all)
+
+
+def test_huge_coordinates_read_the_far_edge():
+    """A coordinate past 2**63 reads the last texel (the clamp), not the first."""
+    tex = TextureBinding("t", get_format("R8"), 64, 64)
+    u = np.full((8, 8), 1e30)
+    v = np.full((8, 8), 0.5)
+    _, lines = texture.lines_per_vector(u, v, tex, "point", Coverage(8, 8), 32, 32)
+    want = texture.tiled_address(np.array([63]), np.array([0]), 64, 1, 32) // 32
+    assert lines.tolist() == want.tolist()

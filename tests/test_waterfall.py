@@ -75,3 +75,36 @@ def test_divergent_a0_recirculates_once_per_extra_constant():
     assert vec.busy_clk["alu"] > 2 * ana.busy_clk["alu"]
     rng_more = run("a0", np.round(sel * 1) / 1)  # two values: at most 2 distinct per vector
     assert cost_draw(m, rng_more, "vector").busy_clk["alu"] < vec.busy_clk["alu"]
+
+
+def _distinct_brute_force(index, mask):
+    """Per 8x8 block with a covered lane, in row-major order: the set of covered non-negative
+    indices, by Python sets."""
+    h, w = index.shape
+    out = []
+    for b in range(0, h, 8):
+        for a in range(0, w, 8):
+            cells = [(y, x) for y in range(b, min(b + 8, h)) for x in range(a, min(a + 8, w))
+                     if mask is None or mask[y, x]]
+            if cells:
+                out.append(len({int(index[y, x]) for y, x in cells if index[y, x] >= 0}))
+    return out
+
+
+@pytest.mark.parametrize("size", [(1, 1), (8, 8), (13, 21), (32, 40), (9, 64)])
+@pytest.mark.parametrize("masked", [False, True])
+def test_distinct_kernel_matches_brute_force(size, masked):
+    h, w = size
+    rng = np.random.default_rng(h * w)
+    index = rng.integers(-3, 40, (h, w))
+    index[: h // 2] = rng.integers(0, 3, (h // 2, w))  # runs of few values next to scattered ones
+    mask = rng.random((h, w)) < 0.3 if masked else None
+    got = waterfall.distinct_per_vector(index, Coverage(w, h, mask))
+    assert got.tolist() == _distinct_brute_force(index, mask)
+
+
+def test_distinct_per_block_is_zero_off_coverage_and_broadcasts():
+    mask = np.zeros((16, 16), bool)
+    mask[0, 0] = True
+    grid = waterfall.distinct_per_block(np.broadcast_to(np.int64(5), (16, 16)), Coverage(16, 16, mask))
+    assert grid.tolist() == [[1, 0], [0, 0]]

@@ -42,22 +42,6 @@ def tiled_address(x: np.ndarray, y: np.ndarray, width: int, bytes_per_texel: int
     return (t * tile * tile + (y % tile) * tile + (x % tile)) * bytes_per_texel
 
 
-@njit(cache=True, inline="always")
-def _tap_line(u, v, py, px, t, bilinear, width, height, tiles_x, tile, bpt, line_bytes):
-    """The cache line of tap ``t`` (0 for point; 0..3, the 2x2 footprint, for bilinear) of the
-    fetch at pixel (``py``, ``px``), edge-clamped, in the tiled layout."""
-    if bilinear:
-        x0 = np.int64(np.floor(u[py, px] - 0.5))
-        y0 = np.int64(np.floor(v[py, px] - 0.5))
-    else:
-        x0 = np.int64(np.floor(u[py, px]))
-        y0 = np.int64(np.floor(v[py, px]))
-    x = min(max(x0 + (t & 1), 0), width - 1)
-    y = min(max(y0 + (t >> 1), 0), height - 1)
-    tid = (y // tile) * tiles_x + (x // tile)
-    return (tid * tile * tile + (y % tile) * tile + (x % tile)) * bpt // line_bytes
-
-
 def lines_per_vector(u: np.ndarray, v: np.ndarray, tex: TextureBinding, filt: str,
                      coverage: Coverage, line_bytes: int, tile: int) -> tuple[np.ndarray, np.ndarray]:
     """Distinct cache lines each shaded vector's fetch touches, and the distinct lines over the draw.
@@ -73,41 +57,107 @@ def lines_per_vector(u: np.ndarray, v: np.ndarray, tex: TextureBinding, filt: st
     return lines_per_tile(u, v, tex, filt, coverage, line_bytes, tile, whole).get((0, 0), (none, none))
 
 
-def _line_span(u, v, width: int, height: int, bpt: int, tile: int, line_bytes: int) -> tuple[int, int]:
-    """The first and last line any footprint in the texel rectangle of ``u``, ``v`` can touch
-    (a bilinear footprint one texel either way), so a small draw's bookkeeping stays small."""
-    if u.size == 0:
-        return 0, 0
-    tiles_x = -(-width // tile)
-    x0 = min(max(int(np.floor(u.min())) - 1, 0), width - 1)
-    x1 = min(max(int(np.floor(u.max())) + 1, 0), width - 1)
-    y0 = min(max(int(np.floor(v.min())) - 1, 0), height - 1)
-    y1 = min(max(int(np.floor(v.max())) + 1, 0), height - 1)
-    t_first = (y0 // tile) * tiles_x + x0 // tile
-    t_last = (y1 // tile) * tiles_x + x1 // tile
-    return t_first * tile * tile * bpt // line_bytes, ((t_last + 1) * tile * tile * bpt - 1) // line_bytes
+@njit(cache=True, inline="always")
+def _texel_floor(c, size, half):
+    """``floor(c - half)`` of one coordinate as the address unit sees it, clamped to [-1, size]
+    (what the edge clamp of every tap leaves the same): NaN and -inf read as 0 and +inf as
+    ``size`` (as ``np.nan_to_num`` gives them), and a huge finite value saturates instead of
+    overflowing the integer conversion."""
+    f = np.float64(c)
+    if np.isnan(f):
+        f = 0.0
+    f = np.floor(f - half)
+    if f < -1.0:
+        return -1
+    if f > size:
+        return size
+    return np.int64(f)
 
 
 @njit(cache=True)
-def _tile_lines_kernel(u, v, live, edge, bilinear, width, height, bpt, tile, line_bytes, tile_px,
-                       stamp, line_base):
+def _line_shift(line_bytes):
+    """log2 of ``line_bytes`` when it is a power of two (a shift finds the line), else -1 (a
+    divide does)."""
+    if line_bytes <= 0 or line_bytes & (line_bytes - 1) != 0:
+        return -1
+    shift = 0
+    while (1 << shift) < line_bytes:
+        shift += 1
+    return shift
+
+
+@njit(cache=True)
+def _layout_bytes(width, height, bpt, tile):
+    """The tiled address split into a row part and a column part: ``row[y] + col[x]`` is the
+    byte address of texel (x, y) (``tiled_address``), so a tap costs two lookups and an add."""
+    tiles_x = (width + tile - 1) // tile
+    col = np.empty(width, np.int64)
+    for x in range(width):
+        col[x] = ((x // tile) * tile * tile + x % tile) * bpt
+    row = np.empty(height, np.int64)
+    for y in range(height):
+        row[y] = ((y // tile) * tiles_x * tile * tile + (y % tile) * tile) * bpt
+    return row, col
+
+
+@njit(cache=True)
+def _floor_coords(u, v, width, height, half, reach):
+    """Each pixel's first footprint texel (``_texel_floor`` of u and v), and the texel rectangle
+    every footprint lies in (x0, x1, y0, y1, edge-clamped) so the line bookkeeping spans only
+    the lines the draw can touch."""
+    H, W = u.shape
+    x_lo = np.empty((H, W), np.int32)
+    y_lo = np.empty((H, W), np.int32)
+    xmin, xmax, ymin, ymax = width - 1, 0, height - 1, 0
+    for py in range(H):
+        for px in range(W):
+            x0 = _texel_floor(u[py, px], width, half)
+            y0 = _texel_floor(v[py, px], height, half)
+            x_lo[py, px] = x0
+            y_lo[py, px] = y0
+            xmin = min(xmin, max(x0, 0))
+            xmax = max(xmax, min(x0 + reach, width - 1))
+            ymin = min(ymin, max(y0, 0))
+            ymax = max(ymax, min(y0 + reach, height - 1))
+    if xmin > xmax or ymin > ymax:
+        xmin, xmax, ymin, ymax = 0, 0, 0, 0
+    return x_lo, y_lo, xmin, xmax, ymin, ymax
+
+
+@njit(cache=True)
+def _tile_lines_kernel(u, v, live, edge, bilinear, width, height, bpt, tile, line_bytes, tile_px):
     """Per live 8x8 block (vector): the distinct cache lines of its lanes' footprints, for every
     ``tile_px`` tile of the draw at once: the per-vector counts in tile order (tiles row-major,
     blocks row-major inside each), each tile's block offsets, and each tile's distinct lines
-    (sorted) with their offsets. ``stamp[line - line_base]`` holds the last block (column 0) and
-    the last tile (column 1) that touched the line (-1: never), so a line counts once per block
-    and is listed once per tile."""
+    (sorted) with their offsets.
+
+    ``u``, ``v`` are the raw coordinates (any float type, NaN and infinities included). A tap's
+    line is ``(row[y] + col[x]) >> shift`` (``_layout_bytes``; a divide when the line size is not
+    a power of two). ``block_stamp[line - first]`` holds the last block and ``tile_stamp`` the
+    last tile that touched the line (-1: never), so a line counts once per block and is listed
+    once per tile."""
     H, W = u.shape
     by, bx = live.shape
     per_tile = tile_px // edge
     ty, tx = (by + per_tile - 1) // per_tile, (bx + per_tile - 1) // per_tile
-    tiles_x = (width + tile - 1) // tile
     taps = 4 if bilinear else 1
-    n_live = live.sum()
+    half = 0.5 if bilinear else 0.0
+    row, col = _layout_bytes(width, height, bpt, tile)
+    x_lo, y_lo, xmin, xmax, ymin, ymax = _floor_coords(u, v, width, height, half, 1 if bilinear else 0)
+    shift = _line_shift(line_bytes)
+    lo_b, hi_b = row[ymin] + col[xmin], row[ymax] + col[xmax]  # both parts grow with x and y
+    first = lo_b >> shift if shift >= 0 else lo_b // line_bytes
+    last = hi_b >> shift if shift >= 0 else hi_b // line_bytes
+    span = last - first + 1
+    block_stamp = np.full(span, -1, np.int32)
+    tile_stamp = np.full(span, -1, np.int32)
+    n_live = 0
+    for b in range(by):
+        for a in range(bx):
+            n_live += 1 if live[b, a] else 0
     per_vector = np.empty(n_live, np.int64)
     vec_off = np.zeros(ty * tx + 1, np.int64)
-    cap = min(n_live * edge * edge * taps, ty * tx * stamp.shape[0])  # a tile lists a line once
-    lines = np.empty(cap, np.int64)
+    lines = np.empty(min(n_live * edge * edge * taps, ty * tx * span), np.int64)  # a tile lists a line once
     line_off = np.zeros(ty * tx + 1, np.int64)
     k = 0
     n = 0
@@ -124,16 +174,18 @@ def _tile_lines_kernel(u, v, live, edge, bilinear, width, height, bpt, tile, lin
                         py = min(b * edge + j, H - 1)
                         for i in range(edge):
                             px = min(a * edge + i, W - 1)
+                            x0, y0 = x_lo[py, px], y_lo[py, px]
                             for t in range(taps):
-                                line = _tap_line(u, v, py, px, t, bilinear, width, height, tiles_x,
-                                                 tile, bpt, line_bytes)
-                                idx = line - line_base
-                                if stamp[idx, 0] != k:
-                                    stamp[idx, 0] = k
+                                x = min(max(x0 + (t & 1), 0), width - 1)
+                                y = min(max(y0 + (t >> 1), 0), height - 1)
+                                addr = row[y] + col[x]
+                                idx = (addr >> shift if shift >= 0 else addr // line_bytes) - first
+                                if block_stamp[idx] != k:
+                                    block_stamp[idx] = k
                                     distinct += 1
-                                    if stamp[idx, 1] != t_id:
-                                        stamp[idx, 1] = t_id
-                                        lines[n] = line
+                                    if tile_stamp[idx] != t_id:
+                                        tile_stamp[idx] = t_id
+                                        lines[n] = idx + first
                                         n += 1
                     per_vector[k] = distinct
                     k += 1
@@ -141,6 +193,15 @@ def _tile_lines_kernel(u, v, live, edge, bilinear, width, height, bpt, tile, lin
             lines[start:n] = np.sort(lines[start:n])
             line_off[t_id + 1] = n
     return per_vector, vec_off, lines[:n].copy(), line_off
+
+
+def _float_coords(c) -> np.ndarray:
+    """Coordinates as the kernel takes them: a contiguous float32 or float64 array, not copied
+    when it already is one (NaN and infinities are the kernel's to read)."""
+    c = np.asarray(c)
+    if c.dtype not in (np.float32, np.float64):
+        c = c.astype(np.float64)
+    return np.ascontiguousarray(c)
 
 
 def lines_per_tile(u: np.ndarray, v: np.ndarray, tex: TextureBinding, filt: str,
@@ -152,16 +213,10 @@ def lines_per_tile(u: np.ndarray, v: np.ndarray, tex: TextureBinding, filt: str,
     so every vector lies inside one tile)."""
     if tile_px % VECTOR_EDGE_PX:
         raise ValueError(f"tile_px {tile_px} is not a multiple of {VECTOR_EDGE_PX}")
-    w, h = tex.width, tex.height
-    bpt = tex.format.bytes_per_texel
-    u = np.nan_to_num(np.asarray(u, np.float64), nan=0.0, posinf=w, neginf=0.0)
-    v = np.nan_to_num(np.asarray(v, np.float64), nan=0.0, posinf=h, neginf=0.0)
-    first, last = _line_span(u, v, w, h, bpt, tile, line_bytes)
-    stamp = np.full((last - first + 1, 2), -1, dtype=np.int64)
     live = np.ascontiguousarray(coverage.blocks(VECTOR_EDGE_PX))
     per_vector, vec_off, lines, line_off = _tile_lines_kernel(
-        np.ascontiguousarray(u), np.ascontiguousarray(v), live, VECTOR_EDGE_PX, filt == "bilinear",
-        w, h, bpt, tile, line_bytes, tile_px, stamp, first)
+        _float_coords(u), _float_coords(v), live, VECTOR_EDGE_PX, filt == "bilinear",
+        tex.width, tex.height, tex.format.bytes_per_texel, tile, line_bytes, tile_px)
     tx = -(-live.shape[1] // (tile_px // VECTOR_EDGE_PX))
     return {(t // tx, t % tx): (per_vector[vec_off[t]:vec_off[t + 1]], lines[line_off[t]:line_off[t + 1]])
             for t in range(len(vec_off) - 1)}

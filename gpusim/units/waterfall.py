@@ -11,24 +11,54 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 from gpusim.units.coverage import VECTOR_EDGE_PX, Coverage
 
 
 def distinct_per_vector(index: np.ndarray, coverage: Coverage) -> np.ndarray:
-    """Distinct constant registers addressed by the covered lanes of each shaded vector."""
-    e = VECTOR_EDGE_PX
-    h, w = coverage.height, coverage.width
-    by, bx = -(-h // e), -(-w // e)
-    pad = np.full((by * e, bx * e), -1, dtype=np.int64)
-    pad[:h, :w] = np.where(coverage.mask, index, -1) if coverage.mask is not None else index
-    blocks = np.sort(pad.reshape(by, e, bx, e).transpose(0, 2, 1, 3).reshape(by * bx, e * e), axis=1)
-    live = coverage.blocks(e).reshape(-1)
-    blocks = blocks[live]
-    valid = blocks >= 0
-    new = np.ones_like(blocks, dtype=bool)
-    new[:, 1:] = blocks[:, 1:] != blocks[:, :-1]
-    return np.count_nonzero(new & valid, axis=1)
+    """Distinct constant registers addressed by the covered lanes of each shaded vector (a
+    negative index addresses none)."""
+    grid = distinct_per_block(index, coverage)
+    return grid[coverage.blocks(VECTOR_EDGE_PX)]
+
+
+def distinct_per_block(index: np.ndarray, coverage: Coverage) -> np.ndarray:
+    """(blocks y, blocks x) grid of ``distinct_per_vector`` over every 8x8 block of the draw,
+    shaded or not (a block without a covered lane: 0), so that a tile draw whose blocks are
+    some of these takes its counts from the grid instead of counting again."""
+    mask = coverage.mask
+    index = np.ascontiguousarray(np.broadcast_to(index, (coverage.height, coverage.width)), np.int64)
+    if mask is None:
+        return _distinct_kernel(index, np.ones((1, 1), np.bool_), False, VECTOR_EDGE_PX)
+    return _distinct_kernel(index, np.ascontiguousarray(mask, np.bool_), True, VECTOR_EDGE_PX)
+
+
+@njit(cache=True)
+def _distinct_kernel(index, mask, masked, edge):
+    """Per ``edge`` x ``edge`` block: the distinct non-negative values of ``index`` at its
+    covered pixels (``mask`` when ``masked``), by sorting the block's values."""
+    H, W = index.shape
+    by, bx = (H + edge - 1) // edge, (W + edge - 1) // edge
+    out = np.zeros((by, bx), np.int64)
+    buf = np.empty(edge * edge, np.int64)
+    for b in range(by):
+        for a in range(bx):
+            n = 0
+            for y in range(b * edge, min((b + 1) * edge, H)):
+                for x in range(a * edge, min((a + 1) * edge, W)):
+                    if (not masked or mask[y, x]) and index[y, x] >= 0:
+                        buf[n] = index[y, x]
+                        n += 1
+            if n == 0:
+                continue
+            vals = np.sort(buf[:n])
+            d = 1
+            for i in range(1, n):
+                if vals[i] != vals[i - 1]:
+                    d += 1
+            out[b, a] = d
+    return out
 
 
 def recirculation_clk(extra_issues: int, simd_count: int, clk_per_instruction: int) -> int:
