@@ -76,7 +76,9 @@ class LineCache:
     Each kind of thing has its own store, each keyed by what it depends on: a fetch entry's
     lines (``LineKey``); a full-screen run's tile lines and tile draws (by ``tile_px``); each
     texture's distinct lines; the waterfall of a scheduled program (by its program key); the
-    8x8 block of every RSX quad (coverage only). A run restricted to other pixels
+    8x8 block of every RSX quad (coverage only); the distinct a0-relative registers per vector
+    of each a0 read and loop run (indices and coverage only), and a full-screen run's per tile
+    draw. A run restricted to other pixels
     (``pipeline.restrict``) starts with an empty cache; ``pipeline.split_tiles`` gives each tile
     run its lines from one pass over the parent.
     """
@@ -86,6 +88,8 @@ class LineCache:
     tiles: dict[int, list] = field(default_factory=dict)
     distinct: dict[tuple[str, int, int, int], int] = field(default_factory=dict)
     waterfall: dict[tuple, dict] = field(default_factory=dict)
+    a0: dict[tuple[int, int], np.ndarray] = field(default_factory=dict)
+    tile_a0: dict[int, dict] = field(default_factory=dict)
     quad_blocks: np.ndarray | None = None
 
     @staticmethod
@@ -122,6 +126,19 @@ class LineCache:
         """(clause, loop run) -> extra issues per vector of a scheduled Xenos program."""
         return self._get(self.waterfall, program_key, compute)
 
+    def a0_distinct(self, read: int, run: int, compute: Callable) -> np.ndarray:
+        """Distinct registers per shaded vector that a0 read ``read`` addresses in loop run ``run``."""
+        return self._get(self.a0, (read, run), compute)
+
+    def give_a0_distinct(self, counts: dict[tuple[int, int], np.ndarray]) -> None:
+        """``a0_distinct`` counted elsewhere (a tile run's, from its parent's block grid)."""
+        for key, value in counts.items():
+            self.a0.setdefault(key, value)
+
+    def tile_a0_distinct(self, tile_px: int, compute: Callable) -> dict:
+        """(tile row, column) -> {(read, run): ``a0_distinct`` of that tile draw}."""
+        return self._get(self.tile_a0, tile_px, compute)
+
     def quads(self, compute: Callable) -> np.ndarray:
         """The 8x8 block of every shaded quad (``gpusim.cost.rsx``)."""
         if self.quad_blocks is None:
@@ -130,7 +147,8 @@ class LineCache:
 
     def clear(self) -> None:
         """Forget everything (a benchmark timing the address work afresh)."""
-        for store in (self.fetch, self.tile_fetch, self.tiles, self.distinct, self.waterfall):
+        for store in (self.fetch, self.tile_fetch, self.tiles, self.distinct, self.waterfall, self.a0,
+                      self.tile_a0):
             store.clear()
         self.quad_blocks = None
 

@@ -15,11 +15,11 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from gpusim.cost import cost_draw, program, uses_real_lines
-from gpusim.draw import DrawRun, LineCache, LineKey, RenderTarget, sum_costs
+from gpusim.cost import cost_draw, fetch, listen, program, uses_real_lines
+from gpusim.draw import DrawCost, DrawRun, LineCache, LineKey, RenderTarget, sum_costs
 from gpusim.frame import PassCost
 from gpusim.machines import Machine
-from gpusim.units import texture
+from gpusim.units import texture, waterfall
 from gpusim.units.coverage import VECTOR_EDGE_PX, Coverage
 
 
@@ -88,13 +88,89 @@ def _share_tile_lines(machine: Machine, ep: EvaluatedPass, tile_px: int) -> None
             t.run.lines.give_fetch_lines(key, per_tile[ji])
 
 
+def _share_tile_a0(ep: EvaluatedPass, tile_px: int) -> None:
+    """Give every tile draw of ``split_tiles`` the distinct a0-relative registers per vector of
+    each a0 read from one block grid over the parent draw (``waterfall.distinct_per_block``):
+    a tile's vectors are some of the parent's blocks, with the same covered lanes."""
+    run = ep.run
+    if tile_px % VECTOR_EDGE_PX or not run.a0_indices:
+        return
+    tiles = run.lines.tile_runs(tile_px, lambda: _split(ep, tile_px))
+    per_tile = run.lines.tile_a0_distinct(tile_px, lambda: _tile_a0(run, tiles, tile_px))
+    for ji, t in tiles:
+        t.run.lines.give_a0_distinct(per_tile[ji])
+
+
+def _tile_a0(run: DrawRun, tiles, tile_px: int) -> dict:
+    """(tile row, column) -> {(read, loop run): distinct registers per shaded vector}."""
+    cov = run.draw.coverage
+    live = cov.blocks(VECTOR_EDGE_PX)
+    grids = {(r, k): waterfall.distinct_per_block(idx, cov)
+             for r, runs in run.a0_indices.items() for k, idx in enumerate(runs)}
+    b = tile_px // VECTOR_EDGE_PX
+    out = {}
+    for (j, i), _ in tiles:
+        rows, cols = slice(j * b, (j + 1) * b), slice(i * b, (i + 1) * b)
+        tile_live = live[rows, cols]
+        out[(j, i)] = {key: g[rows, cols][tile_live] for key, g in grids.items()}
+    return out
+
+
+def _tile_cost_key(machine: Machine, run: DrawRun, real_lines: bool) -> tuple:
+    """Everything the costing of a tile draw reads that differs between the tile draws of one
+    parent (the trace, programs, textures, name, machine and level are the parent's): its
+    coverage and targets, the screen a footprint is a share of, each fetch entry's lines per
+    vector and each texture's distinct lines (real-line levels), and every a0 read's distinct
+    registers per vector. Two tiles with equal keys cost the same record."""
+    d = run.draw
+    cov = d.coverage
+    mask = None if cov.mask is None else np.packbits(cov.mask).tobytes()
+    targets = tuple((t.format, t.width, t.height, t.blend) for t in d.targets)
+    screen = None if d.viewport is None else tuple(d.viewport[2:])
+    lines = ()
+    if real_lines:
+        ops = program(run, machine).fetch_ops
+        lines = (tuple(pv.tobytes() for pv in fetch.op_lines_per_vector(machine, run, ops)),
+                 fetch.texture_line_counts(machine, run, ops))
+    a0 = tuple((key, run.lines.a0[key].tobytes()) for key in sorted(run.lines.a0))
+    return cov.width, cov.height, mask, targets, screen, lines, a0
+
+
+def _cost_tiles(machine: Machine, ep: EvaluatedPass, tiles: list[EvaluatedPass], level: str,
+                listener, shared: bool) -> list[DrawCost]:
+    """Each tile draw's cost, told to ``listener``: tiles whose ``_tile_cost_key`` is equal
+    (the interior tiles of an evenly lit screen) share one costing. A tile whose a0 reads were
+    not all given by the parent, and every tile while the listener wants the clause log of
+    the cycle level, is costed on its own."""
+    real_lines = uses_real_lines(machine, level)
+    reads = {(r, k) for r, runs in ep.run.a0_indices.items() for k in range(len(runs))}
+    memo: dict[tuple, DrawCost] = {}
+    costs = []
+    for t in tiles:
+        run = t.run
+        if not shared or listen.issue_room(listener) > 0 or not reads <= run.lines.a0.keys():
+            costs.append(cost_draw(machine, run, level, listener=listener))
+            continue
+        key = _tile_cost_key(machine, run, real_lines)
+        cost = memo.get(key)
+        if cost is None:
+            memo[key] = cost = cost_draw(machine, run, level)
+        listen.notify_draw(listener, machine, run, cost)
+        costs.append(cost)
+    return costs
+
+
 def cost_tiled_pass(machine: Machine, ep: EvaluatedPass, tile_px: int, level: str,
                     keep: np.ndarray | None = None, *, listener=None) -> PassCost:
     """A full-screen draw issued as one draw per tile (``split_tiles``), each costed on its own
     (its vectors shared out over the SIMDs, its own latency), summed into one step; the
-    ``listener`` is told each tile draw."""
+    ``listener`` is told each tile draw. Cache lines and a0 registers per vector come from one
+    pass over the parent, and tiles that read the same cost the same record (``_cost_tiles``)."""
     tiles = split_tiles(ep, tile_px, keep)
+    shared = tile_px % VECTOR_EDGE_PX == 0
+    if shared:
+        _share_tile_a0(ep, tile_px)
     if uses_real_lines(machine, level):
         _share_tile_lines(machine, ep, tile_px)
-    costs = [cost_draw(machine, t.run, level, listener=listener) for t in tiles]
+    costs = _cost_tiles(machine, ep, tiles, level, listener, shared)
     return PassCost(ep.name, (sum_costs(f"{ep.name} x{len(costs)} tile draws", costs, machine, level),))

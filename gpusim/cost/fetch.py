@@ -103,13 +103,34 @@ def fetch_memory_bytes(machine: Machine, run: DrawRun, costs: list[FetchCost]) -
     mem_bytes = 0
     for name, parts in lines_by_tex.items():
         if parts:
-            n = run.lines.distinct_lines(
-                name, line_bytes, tile, len(parts),
-                lambda: int(parts[0].size if len(parts) == 1 else np.unique(np.concatenate(parts)).size))
-            mem_bytes += n * line_bytes
+            mem_bytes += _distinct_count(run, name, parts, line_bytes, tile) * line_bytes
         else:
             mem_bytes += footprint_bytes(run.draw, run.draw.textures[name])
     return mem_bytes
+
+
+def _distinct_count(run: DrawRun, name: str, parts: list[np.ndarray], line_bytes: int, tile: int) -> int:
+    """Distinct lines of texture ``name`` over the distinct-line arrays of its fetch entries."""
+    return run.lines.distinct_lines(
+        name, line_bytes, tile, len(parts),
+        lambda: int(parts[0].size if len(parts) == 1 else np.unique(np.concatenate(parts)).size))
+
+
+def op_lines_per_vector(machine: Machine, run: DrawRun, fetch_ops) -> list[np.ndarray]:
+    """The lines per shaded vector of every executed trip of every fetch op, in op order: what
+    ``fetch_costs`` reads of the lines with real addresses."""
+    return [entry_lines(machine, run, e, op)[0] for op, _ in fetch_ops for e in run.entries(op.id)]
+
+
+def texture_line_counts(machine: Machine, run: DrawRun, fetch_ops) -> tuple[tuple[str, int], ...]:
+    """(texture, distinct lines over all its fetch entries) for every texture fetched with real
+    addresses: what ``fetch_memory_bytes`` reads of the lines."""
+    line_bytes, tile = int(machine["tex_line_bytes"]), int(machine["tex_tile_texels"])
+    parts: dict[str, list[np.ndarray]] = {}
+    for op, _ in fetch_ops:
+        for e in run.entries(op.id):
+            parts.setdefault(op.texture.name, []).append(entry_lines(machine, run, e, op)[1])
+    return tuple((name, _distinct_count(run, name, p, line_bytes, tile)) for name, p in parts.items())
 
 
 def texture_clk_and_bytes(machine: Machine, run: DrawRun, fetch_ops, real_lines: bool,

@@ -159,11 +159,18 @@ def _waterfall_extra(run: DrawRun, prog) -> dict[tuple[int, int], np.ndarray]:
                 continue
             runs = max(len(run.a0_indices.get(r, [])) for r in reads)
             for k in range(runs):
-                distinct = np.max([waterfall.distinct_per_vector(run.a0_indices[r][k], run.draw.coverage)
-                                   for r in reads if k < len(run.a0_indices.get(r, []))], axis=0)
+                distinct = np.max([a0_distinct(run, r, k) for r in reads
+                                   if k < len(run.a0_indices.get(r, []))], axis=0)
                 extra = (distinct - 1).astype(np.int64)
                 out[(ci, k)] = out[(ci, k)] + extra if (ci, k) in out else extra
     return out
+
+
+def a0_distinct(run: DrawRun, read: int, k: int) -> np.ndarray:
+    """Distinct registers per shaded vector of a0 read ``read`` in loop run ``k`` (kept on the
+    run; a tile run of ``pipeline.split_tiles`` is given them from its parent's grid)."""
+    return run.lines.a0_distinct(read, k, lambda: waterfall.distinct_per_vector(
+        run.a0_indices[read][k], run.draw.coverage))
 
 
 def _waterfall_clk(m: Machine, extra: dict) -> int:
