@@ -175,10 +175,12 @@ def _tile_lines_kernel(u, v, live, edge, bilinear, width, height, bpt, tile, lin
                         for i in range(edge):
                             px = min(a * edge + i, W - 1)
                             x0, y0 = x_lo[py, px], y_lo[py, px]
+                            ca = col[min(max(x0, 0), width - 1)]
+                            cb = col[min(x0 + 1, width - 1)]
+                            ra = row[min(max(y0, 0), height - 1)]
+                            rb = row[min(y0 + 1, height - 1)]
                             for t in range(taps):
-                                x = min(max(x0 + (t & 1), 0), width - 1)
-                                y = min(max(y0 + (t >> 1), 0), height - 1)
-                                addr = row[y] + col[x]
+                                addr = (rb if t >> 1 else ra) + (cb if t & 1 else ca)
                                 idx = (addr >> shift if shift >= 0 else addr // line_bytes) - first
                                 if block_stamp[idx] != k:
                                     block_stamp[idx] = k
