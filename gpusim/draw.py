@@ -87,6 +87,7 @@ class LineCache:
     tile_fetch: dict[tuple[int, LineKey], dict] = field(default_factory=dict)
     tiles: dict[int, list] = field(default_factory=dict)
     distinct: dict[tuple[str, int, int, int], int] = field(default_factory=dict)
+    tile_distinct: dict[tuple[int, str, int, int, int], dict] = field(default_factory=dict)
     waterfall: dict[tuple, dict] = field(default_factory=dict)
     a0: dict[tuple[int, int], np.ndarray] = field(default_factory=dict)
     tile_a0: dict[int, dict] = field(default_factory=dict)
@@ -122,6 +123,16 @@ class LineCache:
         """Distinct lines of ``texture`` over the ``parts`` fetch entries that read it."""
         return self._get(self.distinct, (texture, line_bytes, tile_texels, parts), compute)
 
+    def give_distinct_lines(self, texture: str, line_bytes: int, tile_texels: int, parts: int,
+                            n: int) -> None:
+        """``distinct_lines`` counted elsewhere (a tile run's, from one pass over its parent)."""
+        self.distinct.setdefault((texture, line_bytes, tile_texels, parts), n)
+
+    def tile_distinct_lines(self, tile_px: int, texture: str, line_bytes: int, tile_texels: int,
+                            parts: int, compute: Callable) -> dict:
+        """(tile row, column) -> ``distinct_lines`` of that tile draw, for one texture."""
+        return self._get(self.tile_distinct, (tile_px, texture, line_bytes, tile_texels, parts), compute)
+
     def waterfall_extra(self, program_key: tuple, compute: Callable) -> dict:
         """(clause, loop run) -> extra issues per vector of a scheduled Xenos program."""
         return self._get(self.waterfall, program_key, compute)
@@ -147,8 +158,8 @@ class LineCache:
 
     def clear(self) -> None:
         """Forget everything (a benchmark timing the address work afresh)."""
-        for store in (self.fetch, self.tile_fetch, self.tiles, self.distinct, self.waterfall, self.a0,
-                      self.tile_a0):
+        for store in (self.fetch, self.tile_fetch, self.tiles, self.distinct, self.tile_distinct,
+                      self.waterfall, self.a0, self.tile_a0):
             store.clear()
         self.quad_blocks = None
 

@@ -72,20 +72,30 @@ def _split(ep: EvaluatedPass, tile_px: int) -> list[tuple[tuple[int, int], Evalu
 def _share_tile_lines(machine: Machine, ep: EvaluatedPass, tile_px: int) -> None:
     """Give every tile draw of ``split_tiles`` its fetches' cache lines from one pass over the
     parent draw (``texture.lines_per_tile``), the cache ``gpusim.cost.fetch`` reads, instead of
-    one count per tile and fetch entry (a tile already holding an entry's lines keeps them)."""
+    one count per tile and fetch entry (a tile already holding an entry's lines keeps them), and
+    the distinct lines per tile of a texture several fetches read, from one pass over theirs."""
     if tile_px % VECTOR_EDGE_PX:  # a vector would straddle two tiles: each tile counts its own
         return
     run = ep.run
     line_bytes, tile = int(machine["tex_line_bytes"]), int(machine["tex_tile_texels"])
     ops = {op.id: op for op, _ in program(run, machine).fetch_ops}
     tiles = run.lines.tile_runs(tile_px, lambda: _split(ep, tile_px))
+    by_texture: dict[str, list[dict]] = {}
     for entry, op_id in enumerate(run.fetch_entry_ops):
         op, key = ops[op_id], LineKey(entry, line_bytes, tile)
         u, v = run.fetch_coords[entry]
         per_tile = run.lines.tile_fetch_lines(tile_px, key, lambda: texture.lines_per_tile(
             u, v, op.texture, op.filter, run.draw.coverage, line_bytes, tile, tile_px))
+        by_texture.setdefault(op.texture.name, []).append(per_tile)
         for ji, t in tiles:
             t.run.lines.give_fetch_lines(key, per_tile[ji])
+    for name, parts in by_texture.items():  # a texture several fetches read: their union per tile
+        if len(parts) < 2:
+            continue
+        counts = run.lines.tile_distinct_lines(tile_px, name, line_bytes, tile, len(parts),
+                                               lambda: texture.union_per_tile(parts))
+        for ji, t in tiles:
+            t.run.lines.give_distinct_lines(name, line_bytes, tile, len(parts), counts[ji])
 
 
 def _share_tile_a0(ep: EvaluatedPass, tile_px: int) -> None:
@@ -116,22 +126,18 @@ def _tile_a0(run: DrawRun, tiles, tile_px: int) -> dict:
     return out
 
 
-def _tile_cost_key(machine: Machine, run: DrawRun, real_lines: bool) -> tuple:
+def _tile_cost_key(run: DrawRun, line_reads: fetch.LineReads | None) -> tuple:
     """Everything the costing of a tile draw reads that differs between the tile draws of one
     parent (the trace, programs, textures, name, machine and level are the parent's): its
     coverage and targets, the screen a footprint is a share of, each fetch entry's lines per
-    vector and each texture's distinct lines (real-line levels), and every a0 read's distinct
-    registers per vector. Two tiles with equal keys cost the same record."""
+    vector and each texture's distinct lines (``line_reads``: real-line levels), and every a0
+    read's distinct registers per vector. Two tiles with equal keys cost the same record."""
     d = run.draw
     cov = d.coverage
     mask = None if cov.mask is None else np.packbits(cov.mask).tobytes()
     targets = tuple((t.format, t.width, t.height, t.blend) for t in d.targets)
     screen = None if d.viewport is None else tuple(d.viewport[2:])
-    lines = ()
-    if real_lines:
-        ops = program(run, machine).fetch_ops
-        lines = (tuple(pv.tobytes() for pv in fetch.op_lines_per_vector(machine, run, ops)),
-                 fetch.texture_line_counts(machine, run, ops))
+    lines = () if line_reads is None else line_reads.of(run)
     a0 = tuple((key, run.lines.a0[key].tobytes()) for key in sorted(run.lines.a0))
     return cov.width, cov.height, mask, targets, screen, lines, a0
 
@@ -142,7 +148,9 @@ def _cost_tiles(machine: Machine, ep: EvaluatedPass, tiles: list[EvaluatedPass],
     (the interior tiles of an evenly lit screen) share one costing. A tile whose a0 reads were
     not all given by the parent, and every tile while the listener wants the clause log of
     the cycle level, is costed on its own."""
-    real_lines = uses_real_lines(machine, level)
+    line_reads = None
+    if uses_real_lines(machine, level) and tiles:
+        line_reads = fetch.LineReads(machine, tiles[0].run, program(tiles[0].run, machine).fetch_ops)
     reads = {(r, k) for r, runs in ep.run.a0_indices.items() for k in range(len(runs))}
     memo: dict[tuple, DrawCost] = {}
     costs = []
@@ -151,7 +159,7 @@ def _cost_tiles(machine: Machine, ep: EvaluatedPass, tiles: list[EvaluatedPass],
         if not shared or listen.issue_room(listener) > 0 or not reads <= run.lines.a0.keys():
             costs.append(cost_draw(machine, run, level, listener=listener))
             continue
-        key = _tile_cost_key(machine, run, real_lines)
+        key = _tile_cost_key(run, line_reads)
         cost = memo.get(key)
         if cost is None:
             memo[key] = cost = cost_draw(machine, run, level)

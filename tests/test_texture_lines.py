@@ -155,3 +155,18 @@ def test_huge_coordinates_read_the_far_edge():
     _, lines = texture.lines_per_vector(u, v, tex, "point", Coverage(8, 8), 32, 32)
     want = texture.tiled_address(np.array([63]), np.array([0]), 64, 1, 32) // 32
     assert lines.tolist() == want.tolist()
+
+
+def test_union_per_tile_equals_each_tile_union():
+    """Distinct lines of a texture over several fetches, per tile, equal np.unique of the union."""
+    rng = np.random.default_rng(8)
+    tex = TextureBinding("t", get_format("A8R8G8B8"), 300, 200)
+    cov = Coverage(75, 45, rng.random((45, 75)) < 0.5)
+    parts = []
+    for k in range(3):
+        u = rng.uniform(-2, 302, (45, 75)) if k else np.mgrid[0:45, 0:75][1] + 0.5
+        v = rng.uniform(-2, 202, (45, 75)) if k else np.mgrid[0:45, 0:75][0] + 0.5
+        parts.append(texture.lines_per_tile(u, v, tex, "bilinear", cov, 32, 32, 16))
+    got = texture.union_per_tile(parts)
+    for ji in parts[0]:
+        assert got[ji] == np.unique(np.concatenate([p[ji][1] for p in parts])).size, ji

@@ -108,3 +108,13 @@ def test_distinct_per_block_is_zero_off_coverage_and_broadcasts():
     mask[0, 0] = True
     grid = waterfall.distinct_per_block(np.broadcast_to(np.int64(5), (16, 16)), Coverage(16, 16, mask))
     assert grid.tolist() == [[1, 0], [0, 0]]
+
+
+def test_distinct_kernel_sorts_indices_too_large_to_stamp():
+    rng = np.random.default_rng(2)
+    index = rng.integers(0, 4, (16, 24)) * (waterfall.STAMP_MAX_VALUE // 2) + rng.integers(0, 2, (16, 24))
+    index[0, 0] = -7
+    mask = rng.random((16, 24)) < 0.6
+    for cov_mask in (None, mask):
+        got = waterfall.distinct_per_vector(index, Coverage(24, 16, cov_mask))
+        assert got.tolist() == _distinct_brute_force(index, cov_mask)

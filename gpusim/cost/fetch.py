@@ -116,21 +116,33 @@ def _distinct_count(run: DrawRun, name: str, parts: list[np.ndarray], line_bytes
         lambda: int(parts[0].size if len(parts) == 1 else np.unique(np.concatenate(parts)).size))
 
 
-def op_lines_per_vector(machine: Machine, run: DrawRun, fetch_ops) -> list[np.ndarray]:
-    """The lines per shaded vector of every executed trip of every fetch op, in op order: what
-    ``fetch_costs`` reads of the lines with real addresses."""
-    return [entry_lines(machine, run, e, op)[0] for op, _ in fetch_ops for e in run.entries(op.id)]
+class LineReads:
+    """What ``fetch_costs`` and ``fetch_memory_bytes`` read of a run's cache lines on one machine
+    (every fetch entry's lines per vector, every texture's distinct lines), for the many runs
+    that share one program and entries (the tile draws of one parent): the entries and groups
+    are found once, each run's values from its own line cache (counted there if missing)."""
 
+    def __init__(self, machine: Machine, run: DrawRun, fetch_ops):
+        """The entries and texture groups of ``run`` (any run of the program) on ``machine``."""
+        self.line_bytes, self.tile = int(machine["tex_line_bytes"]), int(machine["tex_tile_texels"])
+        self.machine = machine
+        self.entries = [(LineKey(e, self.line_bytes, self.tile), e, op)
+                        for op, _ in fetch_ops for e in run.entries(op.id)]
+        groups: dict[str, list[int]] = {}
+        for i, (_, _, op) in enumerate(self.entries):
+            groups.setdefault(op.texture.name, []).append(i)
+        self.groups = list(groups.items())
 
-def texture_line_counts(machine: Machine, run: DrawRun, fetch_ops) -> tuple[tuple[str, int], ...]:
-    """(texture, distinct lines over all its fetch entries) for every texture fetched with real
-    addresses: what ``fetch_memory_bytes`` reads of the lines."""
-    line_bytes, tile = int(machine["tex_line_bytes"]), int(machine["tex_tile_texels"])
-    parts: dict[str, list[np.ndarray]] = {}
-    for op, _ in fetch_ops:
-        for e in run.entries(op.id):
-            parts.setdefault(op.texture.name, []).append(entry_lines(machine, run, e, op)[1])
-    return tuple((name, _distinct_count(run, name, p, line_bytes, tile)) for name, p in parts.items())
+    def of(self, run: DrawRun) -> tuple[tuple[bytes, ...], tuple[tuple[str, int], ...]]:
+        """(each entry's lines per vector as bytes, (texture, distinct lines) per texture)."""
+        cache = run.lines.fetch
+        got = []
+        for key, e, op in self.entries:
+            lines = cache.get(key)
+            got.append(entry_lines(self.machine, run, e, op) if lines is None else lines)
+        counts = tuple((name, _distinct_count(run, name, [got[i][1] for i in idx], self.line_bytes, self.tile))
+                       for name, idx in self.groups)
+        return tuple(g[0].tobytes() for g in got), counts
 
 
 def texture_clk_and_bytes(machine: Machine, run: DrawRun, fetch_ops, real_lines: bool,

@@ -222,3 +222,39 @@ def lines_per_tile(u: np.ndarray, v: np.ndarray, tex: TextureBinding, filt: str,
     tx = -(-live.shape[1] // (tile_px // VECTOR_EDGE_PX))
     return {(t // tx, t % tx): (per_vector[vec_off[t]:vec_off[t + 1]], lines[line_off[t]:line_off[t + 1]])
             for t in range(len(vec_off) - 1)}
+
+
+def union_per_tile(parts: list[dict]) -> dict:
+    """(tile row, column) -> distinct lines over several fetch entries' ``lines_per_tile`` (one
+    texture read by several fetches), counted for every tile in one pass."""
+    keys = list(parts[0])
+    arrays = [d[ji][1] for d in parts for ji in keys]
+    sizes = np.array([a.size for a in arrays], np.int64).reshape(len(parts), len(keys))
+    counts = _union_kernel(np.concatenate(arrays) if arrays else np.zeros(0, np.int64), sizes)
+    return {ji: int(c) for ji, c in zip(keys, counts)}
+
+
+@njit(cache=True)
+def _union_kernel(lines, sizes):
+    """Per tile: the distinct values over the parts' runs of ``lines`` (part-major, then tile
+    order; ``sizes[part, tile]`` long), by a table stamped with the last tile that saw a line."""
+    parts, tiles = sizes.shape
+    out = np.zeros(tiles, np.int64)
+    if lines.size == 0:
+        return out
+    lo, hi = lines.min(), lines.max()
+    stamp = np.full(hi - lo + 1, -1, np.int64)
+    starts = np.zeros((parts, tiles), np.int64)
+    pos = 0
+    for p in range(parts):
+        for t in range(tiles):
+            starts[p, t] = pos
+            pos += sizes[p, t]
+    for t in range(tiles):
+        for p in range(parts):
+            for i in range(starts[p, t], starts[p, t] + sizes[p, t]):
+                c = lines[i] - lo
+                if stamp[c] != t:
+                    stamp[c] = t
+                    out[t] += 1
+    return out

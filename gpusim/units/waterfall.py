@@ -34,29 +34,49 @@ def distinct_per_block(index: np.ndarray, coverage: Coverage) -> np.ndarray:
     return _distinct_kernel(index, np.ascontiguousarray(mask, np.bool_), True, VECTOR_EDGE_PX)
 
 
+STAMP_MAX_VALUE = 1 << 20  # [D] above this an index is counted by sorting, not by a stamp table
+
+
 @njit(cache=True)
 def _distinct_kernel(index, mask, masked, edge):
     """Per ``edge`` x ``edge`` block: the distinct non-negative values of ``index`` at its
-    covered pixels (``mask`` when ``masked``), by sorting the block's values."""
+    covered pixels (``mask`` when ``masked``). Constant indices are small, so a table stamped
+    with the last block that saw each value counts them; larger values are sorted per block."""
     H, W = index.shape
     by, bx = (H + edge - 1) // edge, (W + edge - 1) // edge
     out = np.zeros((by, bx), np.int64)
+    top = -1
+    for y in range(H):
+        for x in range(W):
+            top = max(top, index[y, x])
+    if top < 0:
+        return out
+    stamped = top < STAMP_MAX_VALUE
+    stamp = np.full(top + 1 if stamped else 1, -1, np.int64)
     buf = np.empty(edge * edge, np.int64)
     for b in range(by):
         for a in range(bx):
+            block = b * bx + a
             n = 0
+            d = 0
             for y in range(b * edge, min((b + 1) * edge, H)):
                 for x in range(a * edge, min((a + 1) * edge, W)):
-                    if (not masked or mask[y, x]) and index[y, x] >= 0:
-                        buf[n] = index[y, x]
+                    c = index[y, x]
+                    if c < 0 or (masked and not mask[y, x]):
+                        continue
+                    if stamped:
+                        if stamp[c] != block:
+                            stamp[c] = block
+                            d += 1
+                    else:
+                        buf[n] = c
                         n += 1
-            if n == 0:
-                continue
-            vals = np.sort(buf[:n])
-            d = 1
-            for i in range(1, n):
-                if vals[i] != vals[i - 1]:
-                    d += 1
+            if n > 0:
+                vals = np.sort(buf[:n])
+                d = 1
+                for i in range(1, n):
+                    if vals[i] != vals[i - 1]:
+                        d += 1
             out[b, a] = d
     return out
 
