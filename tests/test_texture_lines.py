@@ -170,3 +170,10 @@ def test_union_per_tile_equals_each_tile_union():
     got = texture.union_per_tile(parts)
     for ji in parts[0]:
         assert got[ji] == np.unique(np.concatenate([p[ji][1] for p in parts])).size, ji
+
+
+def test_union_count_equals_unique_of_the_union():
+    rng = np.random.default_rng(9)
+    parts = [np.unique(rng.integers(10 ** 6, 10 ** 6 + 5000, n)) for n in (0, 1, 300, 4000)]
+    for k in range(1, len(parts) + 1):
+        assert texture.union_count(parts[:k]) == np.unique(np.concatenate(parts[:k])).size

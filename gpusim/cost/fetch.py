@@ -111,9 +111,7 @@ def fetch_memory_bytes(machine: Machine, run: DrawRun, costs: list[FetchCost]) -
 
 def _distinct_count(run: DrawRun, name: str, parts: list[np.ndarray], line_bytes: int, tile: int) -> int:
     """Distinct lines of texture ``name`` over the distinct-line arrays of its fetch entries."""
-    return run.lines.distinct_lines(
-        name, line_bytes, tile, len(parts),
-        lambda: int(parts[0].size if len(parts) == 1 else np.unique(np.concatenate(parts)).size))
+    return run.lines.distinct_lines(name, line_bytes, tile, len(parts), lambda: texture.union_count(parts))
 
 
 class LineReads:

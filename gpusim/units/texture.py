@@ -224,6 +224,15 @@ def lines_per_tile(u: np.ndarray, v: np.ndarray, tex: TextureBinding, filt: str,
             for t in range(len(vec_off) - 1)}
 
 
+def union_count(parts: list[np.ndarray]) -> int:
+    """Distinct lines over several fetch entries' distinct-line arrays (one texture read by
+    several fetches), in one pass (``np.unique`` of their union)."""
+    if len(parts) == 1:
+        return int(parts[0].size)
+    sizes = np.array([p.size for p in parts], np.int64).reshape(len(parts), 1)
+    return int(_union_kernel(np.concatenate(parts).astype(np.int64, copy=False), sizes)[0])
+
+
 def union_per_tile(parts: list[dict]) -> dict:
     """(tile row, column) -> distinct lines over several fetch entries' ``lines_per_tile`` (one
     texture read by several fetches), counted for every tile in one pass."""
