@@ -108,21 +108,23 @@ def _throughput(m: Machine, run: DrawRun, level: str, plan: XenosPlan, prog, ext
     cov = run.draw.coverage
     vectors = cov.vectors
     vpx = int(m["vector_px"])
-    alu_clk = alu.xenos_alu_clk(vectors, prog.alu_instructions, int(m["simd_count"]),
+    pf = facts(run, prog, program_key(m))
+    alu_clk = alu.xenos_alu_clk(vectors, pf.alu_instructions, int(m["simd_count"]),
                                 int(m["simd_lanes"]), vpx)
     if extra:
         alu_clk += _waterfall_clk(m, extra)
     tex_clk, tex_bytes = fetch.texture_clk_and_bytes(m, run, prog.fetch_ops, plan.fetch_lines, vpx, vectors)
     mem = memory.memory_clk({"texture": tex_bytes}, m.bytes_per_clk("mem_gbps"), caps)
-    resident = resident_vectors(m, prog, run.draw.name)
-    lat = occupancy.latency_bound_clk(vectors, int(m["simd_count"]), resident, prog.fetch_rounds,
+    resident = resident_vectors(m, pf, run.draw.name)
+    lat = occupancy.latency_bound_clk(vectors, int(m["simd_count"]), resident, pf.fetch_rounds,
                                       m["tex_latency_clk"])
     busy = {"alu": alu_clk, "texture": tex_clk, "rop": fill, "memory": mem}
     return finish(run.draw.name, "shader", m, level, busy, lat, cov.pixels,
-                  _counts(prog, resident, vectors, bands))
+                  _counts(pf, resident, vectors, bands))
 
 
 def resident_vectors(m: Machine, prog, name: str) -> int:
+    # ``prog``: a scheduled program or its ``ProgramFacts`` (only ``gprs`` is read)
     """Vectors a SIMD holds at once under the GPR rule; a shader that needs more GPRs than the
     pixel share of the register file holds cannot run at all, which is bad input, not a cost.
     (The raw-count levels do not schedule shaders, so they never see their registers.)"""
@@ -132,10 +134,35 @@ def resident_vectors(m: Machine, prog, name: str) -> int:
     return occupancy.resident_vectors(int(m["gpr_ps"]), prog.gprs, int(m["max_vectors_per_simd"]))
 
 
-def _counts(prog, resident: int, vectors: int, bands: int) -> dict:
+@dataclass(frozen=True)
+class ProgramFacts:
+    """What the costing reads of a scheduled program's counts (each a walk over its clauses),
+    found once per program and kept beside it (``facts``)."""
+
+    alu_instructions: int
+    fetch_instructions: int
+    coissued: int
+    clause_count: int
+    gprs: int
+    fetch_rounds: int
+
+
+def facts(run: DrawRun, prog, key: tuple) -> ProgramFacts:
+    """``ProgramFacts`` of ``prog`` (the run's program under ``key``), kept in ``run.programs``
+    beside it, so the tile runs sharing the program count it once."""
+    fkey = ("facts",) + key
+    got = run.programs.get(fkey)
+    if got is None or got[0] is not prog:
+        got = (prog, ProgramFacts(prog.alu_instructions, prog.fetch_instructions, prog.coissued,
+                                  prog.clause_count, prog.gprs, prog.fetch_rounds))
+        run.programs[fkey] = got
+    return got[1]
+
+
+def _counts(pf: ProgramFacts, resident: int, vectors: int, bands: int) -> dict:
     """The scheduled program's counts a draw record carries, at every scheduled level."""
-    return {"alu_instructions": prog.alu_instructions, "fetch_instructions": prog.fetch_instructions,
-            "coissued": prog.coissued, "clauses": prog.clause_count, "gprs": prog.gprs,
+    return {"alu_instructions": pf.alu_instructions, "fetch_instructions": pf.fetch_instructions,
+            "coissued": pf.coissued, "clauses": pf.clause_count, "gprs": pf.gprs,
             "resident_vectors": resident, "vectors": vectors, "edram_bands": bands}
 
 
@@ -193,32 +220,27 @@ def _simulated(m: Machine, run: DrawRun, level: str, plan: XenosPlan, prog, extr
     simds = int(m["simd_count"])
     clk_per = math.ceil(vpx / int(m["simd_lanes"]))
     costs = fetch.fetch_costs(m, run, prog.fetch_ops, plan.fetch_lines, vpx)
-    trip_ticks = [[issue.to_ticks(p) for p in c.trip_vectors(vectors)] for c in costs]
-    fetch_index = {id(op): k for k, (op, _) in enumerate(prog.fetch_ops)}
-    rows: dict[tuple[int, int], int] = {}
-    table, kinds, seq = [], [], []
-    for ci, k in issue.expand_loops(prog.clauses, prog.trips):
-        clause = prog.clauses[ci]
-        looped_fetch = clause.kind == "fetch" and clause.loop is not None
-        key = (ci, k if (ci, k) in extra or looped_fetch else -1)
-        if key not in rows:
-            if clause.kind == "fetch":
-                ticks = np.zeros(vectors, np.int64)
-                for ins in clause.instrs:
-                    per_trip = trip_ticks[fetch_index[id(ins.fetch.fetch)]]
-                    ticks += per_trip[min(k, len(per_trip) - 1)]
-            else:
-                issues = len(clause.instrs) + extra.get((ci, k), 0)
-                ticks = np.broadcast_to(np.int64(issues * clk_per * issue.TICKS_PER_CLK), (vectors,))
-            rows[key] = len(table)
-            table.append(ticks)
-            kinds.append(1 if clause.kind == "fetch" else 0)
-        seq.append(rows[key])
-    resident = resident_vectors(m, prog, run.draw.name)
+    trips = [c.trip_vectors(vectors) for c in costs]
+    key = program_key(m)
+    cp = clause_plan(run, prog, key, frozenset(extra), tuple(len(t) for t in trips))
+    first = np.cumsum([0] + [len(t) for t in trips])
+    trip_ticks = issue.to_ticks(np.array([p for t in trips for p in t], np.float64).reshape(-1, vectors))
+    table = np.empty((len(cp.rows), vectors), np.int64)
+    alu_ticks = clk_per * issue.TICKS_PER_CLK
+    for r, row in enumerate(cp.rows):
+        if row.kind == 1:
+            table[r] = 0
+            for f, k in row.fetches:
+                table[r] += trip_ticks[first[f] + k]
+        else:
+            table[r] = (row.issues + extra[row.extra]) * alu_ticks if row.extra is not None else \
+                np.int64(row.issues * alu_ticks)
+    seq, kinds = cp.seq, cp.kinds
+    pf = facts(run, prog, key)
+    resident = resident_vectors(m, pf, run.draw.name)
     lat = int(issue.to_ticks(m["tex_latency_clk"]))
     issue.check_xenos_range(table, seq, vectors, lat)
-    args = (np.asarray(seq, np.int64), np.asarray(kinds, np.int64),
-            np.array(table, np.int64).reshape(len(table), vectors), vectors, simds, resident, lat)
+    args = (seq, kinds, table, vectors, simds, resident, lat)
     room = listen.issue_room(listener)
     if room <= 0:
         end, alu_busy, tex_busy, waits = issue.xenos_issue(*args)
@@ -226,14 +248,72 @@ def _simulated(m: Machine, run: DrawRun, level: str, plan: XenosPlan, prog, extr
         log = np.empty((min(room, vectors * len(seq)), 5), np.int64)
         end, alu_busy, tex_busy, waits, n = issue.xenos_issue_log(*args, log)
         listener.on_issue(listen.DrawIssue(run.draw.name, m.name, m.clock_hz, simds, log[:n],
-                                           tuple(kinds[r] == 1 for r in seq), vectors * len(seq)))
+                                           tuple(bool(kinds[r] == 1) for r in seq), vectors * len(seq)))
     tex_bytes = fetch.fetch_memory_bytes(m, run, costs)
     mem = memory.memory_clk({"texture": tex_bytes}, m.bytes_per_clk("mem_gbps"), caps)
     busy = {"alu": issue.to_clk(alu_busy.max()), "texture": issue.to_clk(tex_busy), "rop": fill,
             "memory": mem}
-    counts = {**_counts(prog, resident, vectors, bands),
+    counts = {**_counts(pf, resident, vectors, bands),
               "issue_end_clk": issue.to_clk(end), "alu_idle_clk": issue.to_clk(waits)}
     return finish_issue(run.draw.name, m, busy, issue.to_clk(end), cov.pixels, counts, level)
+
+
+@dataclass(frozen=True)
+class PlanRow:
+    """One row of the simulated clause table: a fetch clause (``kind`` 1) sums the ticks of
+    ``fetches`` ((fetch op index, its trip row)); an ALU clause issues ``issues`` instructions
+    plus, when ``extra`` names a waterfall key, that key's recirculations per vector."""
+
+    kind: int
+    issues: int = 0
+    extra: tuple[int, int] | None = None
+    fetches: tuple[tuple[int, int], ...] = ()
+
+
+@dataclass(frozen=True)
+class ClausePlan:
+    """The clause table's shape of a program: its rows and the row each executed clause of a
+    vector runs (``seq``), with each row's kind (``kinds``: 0 ALU, 1 fetch)."""
+
+    rows: tuple[PlanRow, ...]
+    seq: np.ndarray
+    kinds: np.ndarray
+
+
+def clause_plan(run: DrawRun, prog, key: tuple, extra_keys: frozenset, trip_rows: tuple) -> ClausePlan:
+    """The ``ClausePlan`` of ``prog`` for a draw whose waterfall has ``extra_keys`` and whose
+    fetch ops have ``trip_rows`` tick rows each, kept in ``run.programs`` beside the program:
+    every draw of the program with the same keys and rows (tile draws) walks the loops once."""
+    pkey = ("clause_plan", extra_keys, trip_rows) + key
+    got = run.programs.get(pkey)
+    if got is None or got[0] is not prog:
+        got = (prog, _clause_plan(prog, extra_keys, trip_rows))
+        run.programs[pkey] = got
+    return got[1]
+
+
+def _clause_plan(prog, extra_keys: frozenset, trip_rows: tuple) -> ClausePlan:
+    fetch_index = {id(op): k for k, (op, _) in enumerate(prog.fetch_ops)}
+    rows: dict[tuple[int, int], int] = {}
+    table: list[PlanRow] = []
+    seq = []
+    for ci, k in issue.expand_loops(prog.clauses, prog.trips):
+        clause = prog.clauses[ci]
+        looped_fetch = clause.kind == "fetch" and clause.loop is not None
+        row_key = (ci, k if (ci, k) in extra_keys or looped_fetch else -1)
+        if row_key not in rows:
+            rows[row_key] = len(table)
+            if clause.kind == "fetch":
+                fetches = []
+                for ins in clause.instrs:
+                    f = fetch_index[id(ins.fetch.fetch)]
+                    fetches.append((f, min(k, trip_rows[f] - 1)))
+                table.append(PlanRow(1, fetches=tuple(fetches)))
+            else:
+                table.append(PlanRow(0, len(clause.instrs), (ci, k) if (ci, k) in extra_keys else None))
+        seq.append(rows[row_key])
+    kinds = np.array([r.kind for r in table], np.int64)
+    return ClausePlan(tuple(table), np.array(seq, np.int64), kinds)
 
 
 # -- resolve --------------------------------------------------------------------------------------

@@ -99,8 +99,12 @@ def check_xenos_range(table, seq, vectors: int, latency_ticks: int) -> None:
     """``xenos_issue`` keys its events ``tick * vectors + vector`` in int64: refuse a draw whose
     fully serial time (every clause of every vector one after another, each fetch waiting its
     latency) could overflow that, rather than return a wrong time."""
-    per_row = [int(np.asarray(t, np.int64).sum()) for t in table]
-    serial = sum(per_row[r] for r in seq) + len(seq) * vectors * int(latency_ticks)
+    if isinstance(table, np.ndarray):
+        per_row = [int(x) for x in table.sum(axis=1)]
+    else:
+        per_row = [int(np.asarray(t, np.int64).sum()) for t in table]
+    uses = np.bincount(np.asarray(seq, np.int64), minlength=len(per_row)) if len(seq) else ()
+    serial = sum(int(n) * per_row[r] for r, n in enumerate(uses)) + len(seq) * vectors * int(latency_ticks)
     if (serial + 1) * max(1, vectors) >= 2 ** 63:
         raise GpusimError(f"the draw is too long for the cycle level's event keys ({vectors} vectors, "
                           f"up to {serial // TICKS_PER_CLK} clk): use the vector level")
