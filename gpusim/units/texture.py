@@ -170,24 +170,32 @@ def _tile_lines_kernel(u, v, live, edge, bilinear, width, height, bpt, tile, lin
                     if not live[b, a]:
                         continue
                     distinct = 0
+                    last = -1  # the line of the previous tap, already counted for this block
                     for j in range(edge):
                         py = min(b * edge + j, H - 1)
                         for i in range(edge):
                             px = min(a * edge + i, W - 1)
                             x0, y0 = x_lo[py, px], y_lo[py, px]
                             ca = col[min(max(x0, 0), width - 1)]
-                            cb = col[min(x0 + 1, width - 1)]
                             ra = row[min(max(y0, 0), height - 1)]
-                            rb = row[min(y0 + 1, height - 1)]
+                            if bilinear:
+                                cb = col[min(x0 + 1, width - 1)]
+                                rb = row[min(y0 + 1, height - 1)]
+                            else:
+                                cb, rb = ca, ra
                             for t in range(taps):
                                 addr = (rb if t >> 1 else ra) + (cb if t & 1 else ca)
-                                idx = (addr >> shift if shift >= 0 else addr // line_bytes) - first
+                                line = addr >> shift if shift >= 0 else addr // line_bytes
+                                if line == last:
+                                    continue
+                                last = line
+                                idx = line - first
                                 if block_stamp[idx] != k:
                                     block_stamp[idx] = k
                                     distinct += 1
                                     if tile_stamp[idx] != t_id:
                                         tile_stamp[idx] = t_id
-                                        lines[n] = idx + first
+                                        lines[n] = line
                                         n += 1
                     per_vector[k] = distinct
                     k += 1
