@@ -76,7 +76,9 @@ class LineCache:
     Each kind of thing has its own store, each keyed by what it depends on: a fetch entry's
     lines (``LineKey``); a full-screen run's tile lines and tile draws (by ``tile_px``); each
     texture's distinct lines; the waterfall of a scheduled program (by its program key); the
-    8x8 block of every RSX quad (coverage only). A run restricted to other pixels
+    8x8 block of every RSX quad (coverage only); the distinct a0-relative registers per vector
+    of each a0 read and loop run (indices and coverage only), and a full-screen run's per tile
+    draw. A run restricted to other pixels
     (``pipeline.restrict``) starts with an empty cache; ``pipeline.split_tiles`` gives each tile
     run its lines from one pass over the parent.
     """
@@ -85,7 +87,10 @@ class LineCache:
     tile_fetch: dict[tuple[int, LineKey], dict] = field(default_factory=dict)
     tiles: dict[int, list] = field(default_factory=dict)
     distinct: dict[tuple[str, int, int, int], int] = field(default_factory=dict)
+    tile_distinct: dict[tuple[int, str, int, int, int], dict] = field(default_factory=dict)
     waterfall: dict[tuple, dict] = field(default_factory=dict)
+    a0: dict[tuple[int, int], np.ndarray] = field(default_factory=dict)
+    tile_a0: dict[int, dict] = field(default_factory=dict)
     quad_blocks: np.ndarray | None = None
 
     @staticmethod
@@ -118,9 +123,32 @@ class LineCache:
         """Distinct lines of ``texture`` over the ``parts`` fetch entries that read it."""
         return self._get(self.distinct, (texture, line_bytes, tile_texels, parts), compute)
 
+    def give_distinct_lines(self, texture: str, line_bytes: int, tile_texels: int, parts: int,
+                            n: int) -> None:
+        """``distinct_lines`` counted elsewhere (a tile run's, from one pass over its parent)."""
+        self.distinct.setdefault((texture, line_bytes, tile_texels, parts), n)
+
+    def tile_distinct_lines(self, tile_px: int, texture: str, line_bytes: int, tile_texels: int,
+                            parts: int, compute: Callable) -> dict:
+        """(tile row, column) -> ``distinct_lines`` of that tile draw, for one texture."""
+        return self._get(self.tile_distinct, (tile_px, texture, line_bytes, tile_texels, parts), compute)
+
     def waterfall_extra(self, program_key: tuple, compute: Callable) -> dict:
         """(clause, loop run) -> extra issues per vector of a scheduled Xenos program."""
         return self._get(self.waterfall, program_key, compute)
+
+    def a0_distinct(self, read: int, run: int, compute: Callable) -> np.ndarray:
+        """Distinct registers per shaded vector that a0 read ``read`` addresses in loop run ``run``."""
+        return self._get(self.a0, (read, run), compute)
+
+    def give_a0_distinct(self, counts: dict[tuple[int, int], np.ndarray]) -> None:
+        """``a0_distinct`` counted elsewhere (a tile run's, from its parent's block grid)."""
+        for key, value in counts.items():
+            self.a0.setdefault(key, value)
+
+    def tile_a0_distinct(self, tile_px: int, compute: Callable) -> dict:
+        """(tile row, column) -> {(read, run): ``a0_distinct`` of that tile draw}."""
+        return self._get(self.tile_a0, tile_px, compute)
 
     def quads(self, compute: Callable) -> np.ndarray:
         """The 8x8 block of every shaded quad (``gpusim.cost.rsx``)."""
@@ -130,7 +158,8 @@ class LineCache:
 
     def clear(self) -> None:
         """Forget everything (a benchmark timing the address work afresh)."""
-        for store in (self.fetch, self.tile_fetch, self.tiles, self.distinct, self.waterfall):
+        for store in (self.fetch, self.tile_fetch, self.tiles, self.distinct, self.tile_distinct,
+                      self.waterfall, self.a0, self.tile_a0):
             store.clear()
         self.quad_blocks = None
 

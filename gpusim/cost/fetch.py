@@ -103,13 +103,44 @@ def fetch_memory_bytes(machine: Machine, run: DrawRun, costs: list[FetchCost]) -
     mem_bytes = 0
     for name, parts in lines_by_tex.items():
         if parts:
-            n = run.lines.distinct_lines(
-                name, line_bytes, tile, len(parts),
-                lambda: int(parts[0].size if len(parts) == 1 else np.unique(np.concatenate(parts)).size))
-            mem_bytes += n * line_bytes
+            mem_bytes += _distinct_count(run, name, parts, line_bytes, tile) * line_bytes
         else:
             mem_bytes += footprint_bytes(run.draw, run.draw.textures[name])
     return mem_bytes
+
+
+def _distinct_count(run: DrawRun, name: str, parts: list[np.ndarray], line_bytes: int, tile: int) -> int:
+    """Distinct lines of texture ``name`` over the distinct-line arrays of its fetch entries."""
+    return run.lines.distinct_lines(name, line_bytes, tile, len(parts), lambda: texture.union_count(parts))
+
+
+class LineReads:
+    """What ``fetch_costs`` and ``fetch_memory_bytes`` read of a run's cache lines on one machine
+    (every fetch entry's lines per vector, every texture's distinct lines), for the many runs
+    that share one program and entries (the tile draws of one parent): the entries and groups
+    are found once, each run's values from its own line cache (counted there if missing)."""
+
+    def __init__(self, machine: Machine, run: DrawRun, fetch_ops):
+        """The entries and texture groups of ``run`` (any run of the program) on ``machine``."""
+        self.line_bytes, self.tile = int(machine["tex_line_bytes"]), int(machine["tex_tile_texels"])
+        self.machine = machine
+        self.entries = [(LineKey(e, self.line_bytes, self.tile), e, op)
+                        for op, _ in fetch_ops for e in run.entries(op.id)]
+        groups: dict[str, list[int]] = {}
+        for i, (_, _, op) in enumerate(self.entries):
+            groups.setdefault(op.texture.name, []).append(i)
+        self.groups = list(groups.items())
+
+    def of(self, run: DrawRun) -> tuple[tuple[bytes, ...], tuple[tuple[str, int], ...]]:
+        """(each entry's lines per vector as bytes, (texture, distinct lines) per texture)."""
+        cache = run.lines.fetch
+        got = []
+        for key, e, op in self.entries:
+            lines = cache.get(key)
+            got.append(entry_lines(self.machine, run, e, op) if lines is None else lines)
+        counts = tuple((name, _distinct_count(run, name, [got[i][1] for i in idx], self.line_bytes, self.tile))
+                       for name, idx in self.groups)
+        return tuple(g[0].tobytes() for g in got), counts
 
 
 def texture_clk_and_bytes(machine: Machine, run: DrawRun, fetch_ops, real_lines: bool,
