@@ -46,13 +46,14 @@ def _split_sets(pairs: list[str]) -> tuple[dict, dict]:
 
 
 def _cmd_reproduce(args) -> int:
-    from gpusim.report import write_report
     from gpusim.reproduce import not_set_up_rows, predict_rows
 
     if args.levels is not None:
         return _reproduce_levels(args)
     out_dir = _prepare_out(args.out) if args.out else None
     if out_dir is not None:
+        from gpusim.report import write_report
+
         write_report(out_dir, progress=not args.json)
     level = args.level or MAIN_LEVEL
     rows = predict_rows(level, keep_evaluations=out_dir is not None) + not_set_up_rows(level)

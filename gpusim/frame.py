@@ -7,12 +7,15 @@ passes computed, and the scheduled shader listings, and any frame timelines (CPU
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
 from gpusim.draw import DrawCost
 from gpusim.machines import Machine
+
+if TYPE_CHECKING:  # pandas is imported where a DataFrame is built: a run needs none
+    import pandas as pd
 
 
 @dataclass(frozen=True)
@@ -72,6 +75,8 @@ class FrameResult:
 
     def draws(self) -> pd.DataFrame:
         """One row per step: pass, step, kind, ms, total/stall clk, bottleneck, busy clk per unit."""
+        import pandas as pd
+
         rows = []
         for p in self.passes:
             for s in p.steps:

@@ -8,9 +8,9 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
 from gpusim.cost.listen import run_keywords
 from gpusim.frame import FrameResult
@@ -20,6 +20,9 @@ from gpusim.machines import Machine, load_machine
 from gpusim.params import make_params
 from gpusim.published import Published, load_published
 from gpusim.rows import NOT_SET_UP, Row, RowResult  # noqa: F401  (Row: re-exported)
+
+if TYPE_CHECKING:  # pandas is imported where a DataFrame is built: a run needs none
+    import pandas as pd
 
 
 def all_rows() -> dict:
@@ -61,10 +64,11 @@ def predict_rows(level: str = MAIN_LEVEL, machines: dict[str, Machine] | None = 
                  ids: list[str] | None = None, *, listener=None,
                  keep_evaluations: bool = True) -> list[RowResult]:
     """Every covered row (or those of ``ids``) predicted at ``level``, in the published order;
-    ``listener`` is told every draw and resolve costed on the way. The rows are run technique
-    by technique, so that with ``keep_evaluations=False`` each technique's kept evaluations
-    (``technique.forget``) are dropped once its rows are done: the peak memory is then the
-    largest technique's, not the sum of all."""
+    ``listener`` is told every draw and resolve costed on the way. The rows are run in groups
+    of one technique and one set of parameters (the rows of a group share their evaluations:
+    machines and metrics differ), so that with ``keep_evaluations=False`` what the technique
+    keeps (``technique.forget``) is dropped after each group: the peak memory is then the
+    largest group's, not the sum of all."""
     from gpusim.technique import forget
 
     check_level(level)
@@ -72,11 +76,11 @@ def predict_rows(level: str = MAIN_LEVEL, machines: dict[str, Machine] | None = 
     published = load_published()
     wanted = [(rid, tech, row) for rid, (tech, row) in all_rows().items() if ids is None or rid in ids]
     order = {rid: k for k, (rid, _, _) in enumerate(wanted)}
-    by_tech: dict[str, list] = {}
+    groups: dict[tuple, list] = {}
     for item in wanted:
-        by_tech.setdefault(item[1].NAME, []).append(item)
+        groups.setdefault((item[1].NAME, repr(sorted(item[2].params.items()))), []).append(item)
     out = []
-    for items in by_tech.values():
+    for items in sorted(groups.values(), key=lambda g: g[0][1].NAME):
         for rid, tech, row in items:
             out.append(_predict(rid, tech, row, machines, level, listener, published))
         if not keep_evaluations:
@@ -166,6 +170,8 @@ def timed_levels(levels: list[str]) -> dict[str, LevelRun]:
 
 
 def rows_frame(rows: list[RowResult]) -> pd.DataFrame:
+    import pandas as pd
+
     return pd.DataFrame([{**r.to_json(), "technique": r.technique, "machine": r.machine,
                           "published": r.to_json()["published"]} for r in rows])
 
