@@ -17,10 +17,10 @@ from gpusim.errors import GpusimError
 
 ENV_LIMIT = "GPUSIM_MEMORY_BYTES"
 GB = 1 << 30
-BASE_BYTES = 300 << 20
+BASE_BYTES = 200 << 20
 """Resident bytes of a ``gpusim run`` before its first image: the interpreter, numpy, numba and
-the compiled kernels, pandas and matplotlib (measured by ``benchmarks/bench_memory.py``: the
-intercept of its fits, about 230-260 MB on the development machine, rounded up)."""
+the compiled kernels (the intercept of ``benchmarks/bench_memory.py``'s fits, 163-191 MB on the
+development machine, rounded up)."""
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,10 @@ and optionally
   bottleneck (default: the steps of the metric's kind);
 - ``REPORT_SECTION``: its section of the reproduction report, a callable
   ``section(out, data) -> list[str]`` or the name of one (``"pkg.mod"`` for its ``section``,
-  or ``"pkg.mod:function"``).
+  or ``"pkg.mod:function"``);
+- ``peak_bytes(p) -> gpusim.budget.MemoryEstimate``: the peak memory of a run at ``p``, from its
+  sizes, so that ``gpusim run`` and ``gpusim sweep`` refuse what the machine cannot hold before
+  starting (default: none, not checked).
 
 The registry knows techniques by name through the entry-point group ``gpusim.techniques``
 (``name = "package.module"``): gpusim's own three are registered there by its pyproject.toml

@@ -111,10 +111,11 @@ ROWS: list[Row] = [
 ]
 
 
-PEAK_PER_PX_BYTES = {"line": (300.0, 20.0), "point": (300.0, 20.0), "hbao": (500.0, 0.0)}
-"""Resident bytes per frame pixel of a run by AO method: (fixed, per AO sample): the G-buffer,
+PEAK_PER_PX_BYTES = {"line": (450.0, 3.0), "point": (450.0, 3.0), "hbao": (600.0, 0.0)}
+"""Resident bytes per frame pixel of a run by AO method, (fixed, per AO sample): the G-buffer,
 every pass's output, the fetch coordinates of each sample and the left-out upsample and
-composite; read from ``benchmarks/bench_memory.py``'s fits, rounded up."""
+composite. From ``benchmarks/bench_memory.py``'s fits (line, 8 samples: 451 bytes; HBAO: 564)
+and runs at 1280x720 with 2, 8 and 32 samples (548, 561, 610 MB), rounded up."""
 
 
 def peak_bytes(p: Params) -> MemoryEstimate:

@@ -51,9 +51,9 @@ ROWS: list[Row] = [
 ]
 
 
-PEAK_PER_PX_BYTES = 120
+PEAK_PER_PX_BYTES = 60
 """Resident bytes per AO-buffer pixel of a run (the input, two passes' outputs, fetch
-coordinates, cache lines): read from ``benchmarks/bench_memory.py``'s fit, rounded up."""
+coordinates, cache lines): ``benchmarks/bench_memory.py``'s fit, 51 bytes, rounded up."""
 
 
 def peak_bytes(p: Params) -> MemoryEstimate:

@@ -96,20 +96,29 @@ ROWS: list[Row] = [
 STAGES = {"classification_ms": "classify_", "cull_ms": "cull_", "lighting_ms": "light_"}
 
 
-PEAK_PER_PX_BYTES = 400
-PEAK_PER_LIGHT_BYTES = 60_000
-"""Resident bytes of a run per frame pixel (G-buffer, classification, the light draws' outputs,
-coordinates and lines) and per light of the frame (culling table, light constants, tile
-draws): read from ``benchmarks/bench_memory.py``'s fits, rounded up."""
+PEAK_PER_PX_BYTES = 350
+PEAK_PER_TILE_LIGHT_BYTES = 80
+PEAK_PER_CHUNK_PX_BYTES = 15
+"""Resident bytes of a run: per frame pixel (G-buffer, classification, the light draws'
+outputs, coordinates and lines); culled, per (tile, light) pair of the culling table and the
+tile draws; every_tile, per pixel for each constant-store load of lights (one full-screen
+evaluation each, 32 lights a load at the least). From ``benchmarks/bench_memory.py``'s fits
+(246-347 bytes per pixel) and runs at 1280x720 with 1000 and 10,000 extra lights and 8 and 200
+lights per tile, rounded up."""
 
 
 def peak_bytes(p: Params) -> MemoryEstimate:
     """The run's peak memory from its frame size and light count (``gpusim.budget``)."""
     w, h = frame_size(p.scene, p.width, p.height)
-    lights = p.extra_lights if p.lights == "culled" else p.lights_per_tile
-    lower = ("width", "height", "extra_lights" if p.lights == "culled" else "lights_per_tile")
-    return frame_estimate(w, h, PEAK_PER_PX_BYTES, lower, PEAK_PER_LIGHT_BYTES * lights,
-                          f"{lights} {'extra ' if p.lights == 'culled' else ''}lights")
+    tiles = -(-w // TILE_PX) * -(-h // TILE_PX)
+    if p.lights == "culled":
+        return frame_estimate(w, h, PEAK_PER_PX_BYTES, ("width", "height", "extra_lights"),
+                              PEAK_PER_TILE_LIGHT_BYTES * tiles * p.extra_lights,
+                              f"{p.extra_lights} extra lights")
+    loads = -(-p.lights_per_tile // 32)
+    return frame_estimate(w, h, PEAK_PER_PX_BYTES + PEAK_PER_CHUNK_PX_BYTES * loads,
+                          ("width", "height", "lights_per_tile"), 0.0,
+                          f"{p.lights_per_tile} lights per tile")
 
 
 @lru_cache(maxsize=4)

@@ -97,3 +97,24 @@ def test_a_sweep_is_refused_before_any_point_runs(tmp_path):
     assert done.returncode == 2, done.stderr
     assert done.stderr.strip().splitlines()[-1].startswith("gpusim: ssao_blur at 4096x4096 needs about ")
     assert not results.exists() or "4096" not in results.read_text()
+
+
+def _peak_mb(args: list[str], cwd: Path) -> float:
+    """Peak resident MB of one ``gpusim run`` in a fresh process (the kernel's count)."""
+    code = ("import resource, subprocess, sys; subprocess.run(sys.argv[1:], check=True, "
+            "stdout=subprocess.DEVNULL); print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)")
+    out = subprocess.run([sys.executable, "-c", code, sys.executable, "-m", "gpusim.cli", "run", *args],
+                         cwd=cwd, capture_output=True, text=True, timeout=600, check=True).stdout
+    return int(out.split()[-1]) / 1024
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name, sets", [("ssao_blur", {"width": 1280, "height": 720}),
+                                        ("ssao", {"width": 960, "height": 540}),
+                                        ("ssao", {"width": 960, "height": 540, "method": "hbao"}),
+                                        ("tiled_deferred", {"width": 960, "height": 544, "extra_lights": 500})])
+def test_the_estimate_holds_the_measured_peak_within_a_factor_of_two(tmp_path, name, sets):
+    tech = technique.get(name)
+    est_mb = budget.estimate(tech, make_params(tech.Params, sets)).peak_bytes / 2**20
+    measured = _peak_mb([name, "--machine", "x360"] + [f"--set={k}={v}" for k, v in sets.items()], tmp_path)
+    assert measured <= est_mb <= 2 * measured, (measured, est_mb)
