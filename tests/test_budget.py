@@ -68,12 +68,21 @@ def test_a_bad_limit_is_one_line(monkeypatch, value):
         budget.available_bytes()
 
 
-def test_a_technique_without_an_estimate_is_not_checked(monkeypatch):
+def test_a_technique_without_an_estimate_is_not_checked(monkeypatch, tmp_path):
+    from test_technique_registry import TINY
+
+    path = tmp_path / "tiny.py"
+    path.write_text(TINY)
     monkeypatch.setenv(budget.ENV_LIMIT, "1")
-    tech = technique.get(str(Path(__file__).parents[1] / "passes" / "examples" / "vignette_tonemap.py"))
-    if hasattr(tech, "peak_bytes"):
-        pytest.skip("the example gives an estimate")
+    tech = technique.get(str(path))
+    assert not hasattr(tech, "peak_bytes")
     assert budget.check(tech, make_params(tech.Params, {})) is None
+
+
+def test_the_example_technique_shows_how_to_estimate():
+    tech = technique.get(str(Path(__file__).parents[1] / "passes" / "examples" / "vignette_tonemap.py"))
+    est = budget.estimate(tech, make_params(tech.Params, {"width": 2048, "height": 1024}))
+    assert est.at == "2048x1024" and est.peak_bytes > budget.BASE_BYTES
 
 
 def test_run_refuses_before_it_starts_with_one_line(tmp_path):

@@ -12,6 +12,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from gpusim.budget import frame_estimate
 from gpusim.draw import Draw, RenderTarget, run_draw
 from gpusim.execute import run_graph
 from gpusim.graph import FrameGraph
@@ -74,6 +75,12 @@ def evaluate(p: Params):
     ldr = fullscreen("tonemap", tonemap, {"exposure": p.exposure}, vig.run.outputs[0], "ldr", LDR, p)
     return {"input": hdr[..., :3], "vignetted": vig.run.outputs[0][..., :3],
             "output": ldr.run.outputs[0][..., :3]}, vig, ldr  # RGB images for the PNGs
+
+
+def peak_bytes(p: Params):
+    """Optional: the run's peak memory from its sizes, so gpusim refuses a frame the machine
+    cannot hold before computing it (about 100 bytes a pixel: images, coordinates, lines)."""
+    return frame_estimate(p.width, p.height, 100)
 
 
 def run(p: Params, machine, level: str, listener=None):
