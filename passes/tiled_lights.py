@@ -155,7 +155,7 @@ def run_tile_draws(draws: list[Draw], trace, programs: dict, batched: str, tile_
     params = {**d0.params, batched: np.stack([d.params[batched] for d in draws])}
     sh_ = EvalBackend(d0.name, d0.textures, d0.texels, tile_px, n * tile_px,
                       uv=uv.reshape(n * tile_px, tile_px, 2), const_rows=rows)
-    d0.shader(sh_, **params)
+    sh_.run(d0.shader, **params)
     executed = tuple(trace.executed_fetches())
     if len(executed) != len(sh_.fetch_coords):
         raise GpusimError(f"draw {d0.name}: its shader ran {len(sh_.fetch_coords)} fetches where "

@@ -326,6 +326,20 @@ class EvalBackend(Backend):
         self.outputs: dict[int, np.ndarray] = {}
         self.fetch_coords: list[tuple[np.ndarray, np.ndarray]] = []
         self.a0_indices: dict[int, list[np.ndarray]] = {}  # read id -> register per pixel, per run
+        self._quiet = False  # numpy's floating-point warnings already off (``run``)
+        self._literals: dict[bytes, Val] = {}
+        self._negations: dict[int, tuple[Val, Val]] = {}
+
+    def run(self, shader: Callable, **params) -> "EvalBackend":
+        """``shader(self, **params)`` with numpy's floating-point warnings off once for the
+        whole program (the ALUs saturate; the warnings are not errors) rather than per op."""
+        with np.errstate(all="ignore"):
+            self._quiet = True
+            try:
+                shader(self, **params)
+            finally:
+                self._quiet = False
+        return self
 
     def _declare_const(self, name, reg, size):
         pass
@@ -354,8 +368,31 @@ class EvalBackend(Backend):
         idx = [min(_SWZ.index(c), n - 1) for c in swz]
         return Val(self, _pick(v.data, idx), len(swz))
 
+    def const(self, value, name=None):
+        """As ``Backend.const`` (the register still allocated), one value per literal: the
+        shader's repeated literals (``1.0`` every loop trip) are not rebuilt each time."""
+        v = np.atleast_1d(np.asarray(value, dtype=np.float32))
+        if name is not None or v.ndim != 1:
+            return super().const(value, name)
+        key = v.tobytes()
+        hit = self._literals.get(key)
+        if hit is None:
+            hit = self._literals[key] = super().const(value)
+        else:
+            self._next_const += 1
+        return hit
+
     def _negate(self, v):
-        return Val(self, _uniform_map(np.negative, v.data), v.comps)
+        """``-v``; the last few negations are kept, as a loop negates its invariant values
+        (``c - P``) on every trip."""
+        hit = self._negations.get(id(v))
+        if hit is not None and hit[0] is v:
+            return hit[1]
+        out = Val(self, _uniform_map(np.negative, v.data), v.comps)
+        if len(self._negations) >= _NEGATIONS_KEPT:
+            del self._negations[next(iter(self._negations))]
+        self._negations[id(v)] = (v, out)
+        return out
 
     def _combine(self, vals):
         shape = (self.height, self.width)
@@ -367,13 +404,20 @@ class EvalBackend(Backend):
         lead = _uniform_lead(a)
         if lead is not None:  # every operand is one value per component: compute it once
             a = [x[(slice(0, 1),) * len(lead)] for x in a]
-        with np.errstate(all="ignore"):
-            out = _EVAL[opcode](*a)
-        out = np.asarray(out, dtype=np.float32)
+        arith = _ARITH.get(opcode)
+        if self._quiet:
+            out = evalops.arith(arith, *a) if arith is not None else None
+            if out is None:
+                out = _EVAL[opcode](*a)
+        else:  # floating-point warnings are the ALU's saturation, not errors
+            with np.errstate(all="ignore"):
+                out = _EVAL[opcode](*a)
+            if out.dtype != np.float32:
+                out = out.astype(np.float32)
         if out.ndim == 2:
             out = out[..., None]
         comps = _result_comps(opcode, srcs)
-        if opcode in ir.REDUCING or opcode == "mova":
+        if opcode in _ONE_COMP:
             out = out[..., :1]
         if lead is not None:
             out = np.broadcast_to(out, lead + out.shape[-1:])
@@ -464,6 +508,9 @@ class BatchedConstArray(ConstArray):
         return self.values.shape[1]
 
 
+_NEGATIONS_KEPT = 8
+
+
 def _clamp_index(k: int, n: int) -> int:
     return min(max(k, 0), n - 1)
 
@@ -474,11 +521,13 @@ def _is_uniform(a: np.ndarray) -> bool:
 
 
 def _uniform_lead(arrays) -> tuple | None:
-    """The common leading (pixel) shape of ``arrays`` when every one is uniform, else None."""
+    """The common leading (pixel) shape of ``arrays`` when every one is uniform, else None
+    (decided at the first operand with a pixel stride, the common case, without more tests)."""
     lead = arrays[0].shape[:-1]
-    if all(_is_uniform(x) and x.shape[:-1] == lead for x in arrays):
-        return lead
-    return None
+    for x in arrays:
+        if x.ndim < 2 or any(x.strides[:-1]) or x.shape[:-1] != lead:
+            return None
+    return lead
 
 
 def _uniform_map(f, a: np.ndarray) -> np.ndarray:
@@ -494,6 +543,8 @@ def _pick(a: np.ndarray, idx: list[int]) -> np.ndarray:
     k = len(idx)
     if idx == list(range(idx[0], idx[0] + k)):
         return a[..., idx[0]:idx[0] + k]
+    if idx.count(idx[0]) == k:  # a replicated component (p.xxxx): a stride-0 view of it
+        return np.broadcast_to(a[..., idx[0]:idx[0] + 1], a.shape[:-1] + (k,))
     if _is_uniform(a):
         return np.broadcast_to(a[(0,) * (a.ndim - 1)][idx], a.shape[:-1] + (k,))
     return a[..., idx]
@@ -543,6 +594,9 @@ def _arith(op: int):
     return run
 
 
+_ARITH = {"add": evalops.ADD, "mul": evalops.MUL, "mad": evalops.MAD}
+_ONE_COMP = frozenset(ir.REDUCING) | {"mova"}
+
 _EVAL: dict[str, Callable] = {
     "add": _arith(evalops.ADD),
     "mul": _arith(evalops.MUL),
@@ -578,6 +632,4 @@ def eval_shader(name: str, shader: Callable, textures: dict[str, TextureBinding]
     Returns the backend: ``outputs`` (exports by target, float32) and ``fetch_coords`` (the
     texel-space coordinates of every fetch, in program order, for the address-level cost).
     """
-    sh = EvalBackend(name, textures, texels, width, height, viewport)
-    shader(sh, **params)
-    return sh
+    return EvalBackend(name, textures, texels, width, height, viewport).run(shader, **params)
