@@ -16,10 +16,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gpusim.draw import Draw, RenderTarget, run_draw
+from gpusim.draw import Draw, DrawRun, RenderTarget, run_draw
+from gpusim.errors import GpusimError
 from gpusim.pipeline import EvaluatedPass
 from gpusim.shader.formats import get_format
 from gpusim.shader.ir import TextureBinding
+from gpusim.shader.lang import EvalBackend, trace_shader
 from gpusim.units.coverage import Coverage
 from passes import tiled_classify_shaders as shaders
 
@@ -150,6 +152,39 @@ class Culling:
         return self.visible.sum(axis=1)
 
 
+BAND_PX = 32768  # pixels of one band of rows: the interpreter's arrays stay in the caches
+
+
+def run_in_bands(draw: Draw, band_px: int = BAND_PX) -> DrawRun:
+    """``run_draw`` of a full-target draw (no viewport, no blending or destination) evaluated
+    one band of rows at a time, each band a viewport of the whole target (its pixels see the
+    same uv bits: ``y0 + 0.5 + j`` is exact in float32), its outputs, fetch coordinates and a0
+    indices stacked back: what one evaluation gives, without arrays of millions of pixels
+    that every op streams through memory (the culling pass at thousands of lights)."""
+    w, h = draw.coverage.width, draw.coverage.height
+    if draw.viewport is not None or draw.dest or any(rt.blend != "none" for rt in draw.targets):
+        return run_draw(draw)
+    trace = trace_shader(draw.name, draw.shader, draw.textures, **draw.params)
+    rows = max(1, band_px // max(w, 1))
+    bands = [EvalBackend(draw.name, draw.textures, draw.texels, w, min(rows, h - y0), (0, y0, w, h))
+             .run(draw.shader, **draw.params) for y0 in range(0, h, rows)]
+    executed = tuple(trace.executed_fetches())
+    if len(executed) != len(bands[0].fetch_coords):
+        raise GpusimError(f"draw {draw.name}: its shader ran {len(bands[0].fetch_coords)} fetches "
+                          f"where its trace runs {len(executed)} (the trace is of another shader?)")
+    outs = {}
+    for i, rt in enumerate(draw.targets):
+        if i in bands[0].outputs:
+            data = np.concatenate([np.broadcast_to(b.outputs[i], (b.height, w, b.outputs[i].shape[-1]))
+                                   for b in bands])
+            outs[i] = rt.format.round_trip(data[..., : rt.format.channels])
+    coords = [(np.concatenate([b.fetch_coords[e][0] for b in bands]),
+               np.concatenate([b.fetch_coords[e][1] for b in bands])) for e in range(len(executed))]
+    a0 = {k: [np.concatenate([b.a0_indices[k][t] for b in bands]) for t in range(len(trips))]
+          for k, trips in bands[0].a0_indices.items()}
+    return DrawRun(draw, trace, outs, coords, programs={}, a0_indices=a0, fetch_entry_ops=executed)
+
+
 def evaluate_culling(planes: np.ndarray, sky_tiles: np.ndarray, lights_view: np.ndarray
                      ) -> tuple[EvaluatedPass | None, Culling]:
     """The C pass: ``lights_view`` (n, 4) view-space (x, y, z, radius), 4 lights per output
@@ -170,7 +205,7 @@ def evaluate_culling(planes: np.ndarray, sky_tiles: np.ndarray, lights_view: np.
     mask = np.repeat(~sky_tiles.reshape(-1)[:, None], cols, axis=1)
     draw = Draw("cull_lights", shaders.cull_lights, {}, tex, texels,
                 [RenderTarget("culling", get_format(CULL_FORMAT), cols, tiles)], Coverage(cols, tiles, mask))
-    run = run_draw(draw)
+    run = run_in_bands(draw)
     out = np.where(mask[..., None], run.outputs[0], 0.0) > 0.5
     visible = out.reshape(tiles, cols * shaders.LIGHTS_PER_TEXEL)[:, :n]
     return EvaluatedPass(draw.name, run), Culling(visible, cols)

@@ -326,6 +326,7 @@ class EvalBackend(Backend):
         self.outputs: dict[int, np.ndarray] = {}
         self.fetch_coords: list[tuple[np.ndarray, np.ndarray]] = []
         self.a0_indices: dict[int, list[np.ndarray]] = {}  # read id -> register per pixel, per run
+        # (of ``register_dtype``: int8 for the light shaders' arrays)
         self._quiet = False  # numpy's floating-point warnings already off (``run``)
         self._literals: dict[bytes, Val] = {}
         self._negations: dict[int, tuple[Val, Val]] = {}
@@ -482,7 +483,7 @@ class EvalBackend(Backend):
             return Val(self, np.broadcast_to(arr.values[_clamp_index(k, len(arr))], shape), 4)
         if isinstance(index, AddressIndex):
             a0 = np.nan_to_num(index.reg.data[..., 0].astype(np.float64), nan=0.0) + index.offset
-            a0 = np.clip(np.rint(a0), 0, len(arr) - 1).astype(np.int64)
+            a0 = np.clip(np.rint(a0), 0, len(arr) - 1).astype(register_dtype(len(arr)))
             self.a0_indices.setdefault(self._a0_read_id(), []).append(a0)
             return Val(self, arr.values[a0], 4)
         return Val(self, np.broadcast_to(arr.values[_clamp_index(int(index), len(arr))], shape), 4)
@@ -493,7 +494,7 @@ class EvalBackend(Backend):
         rows = self.const_rows
         if isinstance(index, AddressIndex):
             a0 = np.nan_to_num(index.reg.data[..., 0].astype(np.float64), nan=0.0) + index.offset
-            a0 = np.clip(np.rint(a0), 0, len(arr) - 1).astype(np.int64)
+            a0 = np.clip(np.rint(a0), 0, len(arr) - 1).astype(register_dtype(len(arr)))
             self.a0_indices.setdefault(self._a0_read_id(), []).append(a0)
             return Val(self, arr.values[rows, a0], 4)
         k = index.value + index.offset if isinstance(index, LoopIndex) else int(index)
@@ -509,6 +510,15 @@ class BatchedConstArray(ConstArray):
 
 
 _NEGATIONS_KEPT = 8
+
+
+def register_dtype(registers: int) -> np.dtype:
+    """The smallest signed integer type holding the indices of ``registers`` constant registers
+    (and -1, the consumers' padding): the a0 index arrays, one per pixel, read and loop trip."""
+    for t in (np.int8, np.int16, np.int32):
+        if registers - 1 <= np.iinfo(t).max:
+            return np.dtype(t)
+    return np.dtype(np.int64)
 
 
 def _clamp_index(k: int, n: int) -> int:
