@@ -97,3 +97,59 @@ def test_uniform_map_and_dot_match_numpy(kind):
         for k in range(1, 4):
             want = want + a[..., k] * b[..., k]
         _same(_dot(a, b), want)
+
+
+def _numpy_dot(a, b, comps):
+    """The reference dp3/dp4: numpy's broadcasting of the first ``comps`` components, then
+    the products added in component order."""
+    x, y = a[..., :comps], b[..., :comps]
+    n = max(x.shape[-1], y.shape[-1])
+    x = x if x.shape[-1] == n else np.broadcast_to(x[..., :1], x.shape[:-1] + (n,))
+    y = y if y.shape[-1] == n else np.broadcast_to(y[..., :1], y.shape[:-1] + (n,))
+    want = x[..., 0] * y[..., 0]
+    for k in range(1, n):
+        want = want + x[..., k] * y[..., k]
+    return want
+
+
+@pytest.mark.parametrize("lead", [(1, 1), (3, 5), (9, 13), (360, 64)])
+@pytest.mark.parametrize("comps", [3, 4])
+@pytest.mark.parametrize("widths", [(4, 4), (3, 3), (3, 4), (1, 4), (4, 1), (1, 1)])
+@pytest.mark.parametrize("kinds", [("full", "full"), ("strided", "uniform"), ("uniform", "strided")])
+def test_dot_kernel_matches_numpy_bit_for_bit(lead, comps, widths, kinds):
+    rng = np.random.default_rng(hash((lead, comps, widths, kinds)) % 2**32)
+    a, b = (_operand(rng, lead, w, k) for w, k in zip(widths, kinds))
+    with np.errstate(all="ignore"):
+        want = _numpy_dot(a, b, comps)
+        n = max(min(w, comps) for w in widths)
+        fast = evalops.dot(a, b, comps)
+        if all(min(w, comps) in (1, n) for w in widths):
+            _same(fast, want)
+        else:  # a three-component operand of dp4: numpy's broadcasting, in the caller
+            assert fast is None
+        _same(np.asarray(_EVAL[f"dp{comps}"](a, b)), want)
+
+
+def test_dot_declines_other_dtypes_and_shapes():
+    a = np.ones((2, 3, 4), np.float64)
+    assert evalops.dot(a, a, 3) is None
+    b = np.ones((2, 3, 4), np.float32)
+    assert evalops.dot(b, np.ones((3, 2, 4), np.float32), 4) is None
+    assert evalops.dot(b, b[..., :2], 4) is None  # two of four components: numpy's path
+
+
+@pytest.mark.parametrize("swz", [[0, 0], [1, 1, 1], [3, 3, 3, 3]])
+@pytest.mark.parametrize("kind", ["full", "strided", "uniform"])
+def test_replicated_swizzle_is_a_view_of_the_component(swz, kind):
+    a = _operand(np.random.default_rng(7), (5, 7), 4, kind)
+    got = _pick(a, swz)
+    _same(got, a[..., swz])
+    assert np.shares_memory(got, a) and got.strides[-1] == 0
+
+
+def test_register_dtype_holds_every_index_and_the_padding():
+    from gpusim.shader.lang import register_dtype
+    for n, want in [(1, np.int8), (128, np.int8), (129, np.int16), (32768, np.int16),
+                    (32769, np.int32)]:
+        t = register_dtype(n)
+        assert t == want and np.iinfo(t).max >= n - 1 and np.iinfo(t).min <= -1

@@ -330,11 +330,33 @@ def rsx_listing_counts(text: str) -> dict:
     return counts
 
 
+def check_kept_counts(xp: xenos.XenosProgram) -> None:
+    """The program's kept counts (one pass, ``_counts``) are the per-instruction predicate counts
+    (``_count``), also after a clause is changed (the kept counts then recomputed)."""
+    brute = {"alu_instructions": lambda c, i: c.kind == "alu",
+             "fetch_instructions": lambda c, i: c.kind == "fetch",
+             "coissued": lambda c, i: i.vector is not None and i.scalar is not None,
+             "vector_ops": lambda c, i: i.vector is not None,
+             "scalar_ops": lambda c, i: i.scalar is not None, "nops": lambda c, i: i.nop,
+             "a0_relative_reads": lambda c, i: any(o.reads_a0 for o in i.ops())}
+    for name, pred in brute.items():
+        assert getattr(xp, name) == xp._count(pred), name
+    if xp.clauses and xp.clauses[-1].instrs:
+        last = xp.clauses[-1].instrs.pop()
+        try:
+            for name, pred in brute.items():
+                assert getattr(xp, name) == xp._count(pred), name
+        finally:
+            xp.clauses[-1].instrs.append(last)
+        assert xp.alu_instructions == xp._count(brute["alu_instructions"])
+
+
 def schedule_both(tr: ir.Trace):
     xp = xenos.schedule(tr, X360)
     rp = rsx.schedule(tr, PS3)
     check_xenos(tr, xp)
     check_rsx(tr, rp)
+    check_kept_counts(xp)
     xc = xenos_listing_counts(xp.listing())
     rc = rsx_listing_counts(rp.listing())
     assert (xp.alu_instructions, xp.fetch_instructions, xp.coissued, xp.nops) == (

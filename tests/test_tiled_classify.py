@@ -248,3 +248,35 @@ def test_the_reports_bandwidth_solve_meets_its_target_and_says_when_it_cannot(ma
     assert 1.0 < need < x360[TEX_CAP]
     assert _row_at(data, DS_ROW, x360, {TEX_CAP: need}) == pytest.approx(1.35, rel=1e-4)
     assert _solve_cap(data, DS_ROW, x360, 1e6) is None  # no bandwidth above 1 GB/s makes DS that slow
+
+
+def _same_run(got, want):
+    """Two DrawRuns: the same outputs, fetch coordinates and a0 indices, bit for bit."""
+    assert got.outputs.keys() == want.outputs.keys()
+    for k in want.outputs:
+        assert got.outputs[k].shape == want.outputs[k].shape
+        assert np.array_equal(got.outputs[k].view(np.uint32), want.outputs[k].view(np.uint32))
+    assert len(got.fetch_coords) == len(want.fetch_coords)
+    for (gu, gv), (wu, wv) in zip(got.fetch_coords, want.fetch_coords):
+        assert np.array_equal(gu.view(np.uint32), wu.view(np.uint32))
+        assert np.array_equal(gv.view(np.uint32), wv.view(np.uint32))
+    assert got.a0_indices.keys() == want.a0_indices.keys()
+    assert got.fetch_entry_ops == want.fetch_entry_ops
+
+
+@pytest.mark.parametrize("n,band_px", [(1, 1), (37, 7), (37, 50), (37, 10**6), (4001, 3000)])
+def test_culling_in_bands_is_the_one_evaluation(n, band_px, monkeypatch):
+    """``run_in_bands`` (bands of one row, of a few rows not dividing the height, one band)
+    gives what ``run_draw`` gives over the whole culling target, adversarial spheres included
+    (NaN, infinite and huge centres and radii)."""
+    gb = td.gbuffer("corridor", 200, 136)
+    _, cls = tc.evaluate_classification(gb, TILE)
+    planes = tc.mini_frusta(cls, gb.camera, gb.width, gb.height)
+    spheres = random_spheres(gb, n)
+    spheres[: min(n, 4)] = [[np.nan, 0, 1, 1], [np.inf, 0, 1, 1], [0, 0, 1e30, np.inf],
+                            [-3e38, 3e38, 0, 1e-40]][: min(n, 4)]
+    banded, draws = tc.run_in_bands, []
+    monkeypatch.setattr(tc, "run_in_bands", lambda d: draws.append(d) or tc.run_draw(d))
+    tc.evaluate_culling(planes, cls.sky_tiles, spheres)
+    (draw,) = draws
+    _same_run(banded(draw, band_px), tc.run_draw(draw))

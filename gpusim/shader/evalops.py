@@ -58,3 +58,34 @@ def arith(op: int, *srcs: np.ndarray) -> np.ndarray | None:
     z = flat[2] if op == MAD else flat[0]
     _arith_kernel(op, flat[0], flat[1], z, out.reshape(-1, n))
     return out
+
+
+@njit(cache=True)
+def _dot_kernel(x, y, out):
+    """out[i] = x[i, 0]*y[i, 0] + x[i, 1]*y[i, 1] + ..., summed in component order, each operand
+    read at component k or 0 (a one-component operand replicated), over out's n = x or y comps."""
+    n = max(x.shape[1], y.shape[1])
+    sx = 1 if x.shape[1] == n else 0
+    sy = 1 if y.shape[1] == n else 0
+    for i in range(out.shape[0]):
+        acc = x[i, 0] * y[i, 0]
+        for k in range(1, n):
+            acc = acc + x[i, k * sx] * y[i, k * sy]
+        out[i] = acc
+
+
+def dot(a: np.ndarray, b: np.ndarray, comps: int) -> np.ndarray | None:
+    """dp3 (``comps`` 3) or dp4 of float32 ``a`` and ``b`` (..., c) of one leading shape, the
+    first ``comps`` components of each (a narrower operand's first replicated, as numpy's
+    broadcasting of the reference gives): shape (...), the products added in component order
+    in one pass. None when they do not qualify."""
+    lead = a.shape[:-1]
+    if a.dtype != np.float32 or b.dtype != np.float32 or b.shape[:-1] != lead or not lead:
+        return None
+    x, y = a[..., :comps], b[..., :comps]
+    n = max(x.shape[-1], y.shape[-1])
+    if x.shape[-1] not in (1, n) or y.shape[-1] not in (1, n):
+        return None
+    out = np.empty(lead, np.float32)
+    _dot_kernel(_flat(x), _flat(y), out.reshape(-1))
+    return out

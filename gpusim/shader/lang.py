@@ -584,6 +584,14 @@ def _dot(a, b):
     return out
 
 
+def _dp(a, b, comps: int):
+    """dp3/dp4: the one-pass kernel, or ``_dot`` of numpy's broadcasting where it does not apply."""
+    out = evalops.dot(a, b, comps)
+    if out is not None:
+        return out
+    return _dot(*_bcast(a[..., :comps], b[..., :comps]))
+
+
 def _bcast(*a):
     n = max(x.shape[-1] for x in a)
     return [x if x.shape[-1] == n else np.broadcast_to(x[..., :1], x.shape[:-1] + (n,)) for x in a]
@@ -611,8 +619,8 @@ _EVAL: dict[str, Callable] = {
     "add": _arith(evalops.ADD),
     "mul": _arith(evalops.MUL),
     "mad": _arith(evalops.MAD),
-    "dp3": lambda a, b: _dot(*_bcast(a[..., :3], b[..., :3])),
-    "dp4": lambda a, b: _dot(*_bcast(a, b)),
+    "dp3": lambda a, b: _dp(a, b, 3),
+    "dp4": lambda a, b: _dp(a, b, 4),
     "min": _binary(np.minimum),
     "max": _binary(np.maximum),
     "cmp": lambda a, b, c: (lambda x, y, z: np.where(x >= 0, y, z))(*_bcast(a, b, c)),

@@ -55,29 +55,53 @@ class XenosProgram:
     def _count(self, pred) -> int:
         return sum(self.trips[c.loop] for c in self.clauses for i in c.instrs if pred(c, i))
 
+    def _counts(self) -> dict[str, int]:
+        """Every per-pixel count of the program in one pass over its instructions, kept: the
+        costing asks for them per draw and vector. The clauses are complete when the program is
+        built (``schedule``) and nothing changes them after; the kept counts are recomputed
+        should the clauses' shape (clause objects, kinds, loops, lengths) or trips differ."""
+        key = (tuple((id(c), c.kind, c.loop, len(c.instrs)) for c in self.clauses),
+               tuple(self.trips.items()))
+        kept = self.__dict__.get("_kept_counts")
+        if kept is not None and kept[0] == key:
+            return kept[1]
+        n = dict.fromkeys(("alu", "fetch", "coissued", "vector", "scalar", "nops", "a0"), 0)
+        for c in self.clauses:
+            t = self.trips[c.loop]
+            n[c.kind] = n.get(c.kind, 0) + t * len(c.instrs)
+            for i in c.instrs:
+                v, sc = i.vector is not None, i.scalar is not None
+                n["coissued"] += t * (v and sc)
+                n["vector"] += t * v
+                n["scalar"] += t * sc
+                n["nops"] += t * bool(i.nop)
+                n["a0"] += t * any(o.reads_a0 for o in i.ops())
+        self.__dict__["_kept_counts"] = (key, n)
+        return n
+
     @property
     def alu_instructions(self) -> int:
-        return self._count(lambda c, i: c.kind == "alu")
+        return self._counts()["alu"]
 
     @property
     def fetch_instructions(self) -> int:
-        return self._count(lambda c, i: c.kind == "fetch")
+        return self._counts()["fetch"]
 
     @property
     def coissued(self) -> int:
-        return self._count(lambda c, i: i.vector is not None and i.scalar is not None)
+        return self._counts()["coissued"]
 
     @property
     def vector_ops(self) -> int:
-        return self._count(lambda c, i: i.vector is not None)
+        return self._counts()["vector"]
 
     @property
     def scalar_ops(self) -> int:
-        return self._count(lambda c, i: i.scalar is not None)
+        return self._counts()["scalar"]
 
     @property
     def nops(self) -> int:
-        return self._count(lambda c, i: i.nop)
+        return self._counts()["nops"]
 
     @property
     def clause_count(self) -> int:
@@ -90,7 +114,7 @@ class XenosProgram:
 
     @property
     def a0_relative_reads(self) -> int:
-        return self._count(lambda c, i: any(o.reads_a0 for o in i.ops()))
+        return self._counts()["a0"]
 
     def listing(self) -> str:
         lines = [f"; {self.name}  [xenos]  alu={self.alu_instructions} fetch={self.fetch_instructions} "
