@@ -4,6 +4,9 @@
   ``run_draw`` (evaluate + trace) and the evaluation alone, next to a numpy 9-tap pass over the
   same pixels (the floor the interpreter is measured against).
 - The SSAO technique's evaluation (``passes/ssao.py`` ``evaluate_gbuffer``) on its G-buffer.
+- Tiled deferred with ``--lights`` extra lights (x360's lights per draw): the light culling
+  pass's evaluation (``tiled_classify.evaluate_culling``) and the culled tile light draws'
+  (``tiled_lights.evaluate_tiles``).
 Best and median of N, compiled kernels (a first call is made before timing).
 """
 from __future__ import annotations
@@ -31,6 +34,7 @@ def numpy_9tap(src: np.ndarray) -> np.ndarray:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--lights", type=int, default=1000, help="tiled deferred's extra_lights")
     args = ap.parse_args()
     p = make_params(ssao_blur.Params, {"variant": "gauss9_bilinear_r8"})
     _, done = ssao_blur.evaluate(p)
@@ -50,6 +54,30 @@ def main() -> None:
     ssao.evaluate_gbuffer(gb, sp)
     lo, med = best_of(lambda: ssao.evaluate_gbuffer(gb, sp), max(1, args.repeat // 2))
     print(f"ssao evaluate_gbuffer {gb.width}x{gb.height}: best {lo:6.2f} s, median {med:6.2f} s")
+    tiled(args.lights, max(1, args.repeat // 2))
+
+
+def tiled(extra_lights: int, repeat: int) -> None:
+    """The tiled deferred culling and tile light evaluations at ``extra_lights`` extra lights."""
+    from gpusim.machines import load_machine
+    from passes import tiled_classify, tiled_deferred as td, tiled_lights
+    from passes import tiled_lighting_shaders as shaders
+
+    p = make_params(td.Params, {"extra_lights": extra_lights})
+    m = load_machine("x360")
+    per = {k: td.lights_per_draw(m, k, p.specular, p.indexing) for k in shaders.LIGHT_TYPES}
+    gb = td.gbuffer(p.scene, p.width, p.height)
+    _, cls = td.classification(p.scene, p.width, p.height)
+    planes = tiled_classify.mini_frusta(cls, gb.camera, gb.width, gb.height)
+    lights = td.frame_lights(p)
+    spheres = td.culling_spheres(lights)
+    lo, med = best_of(lambda: tiled_classify.evaluate_culling(planes, cls.sky_tiles, spheres), repeat)
+    print(f"tiled {extra_lights} lights evaluate_culling: best {lo:6.2f} s, median {med:6.2f} s")
+    _, cul = tiled_classify.evaluate_culling(planes, cls.sky_tiles, spheres)
+    inp = tiled_lights.gbuffer_inputs(gb)
+    lo, med = best_of(lambda: tiled_lights.evaluate_tiles(inp, list(lights), cul.visible, cls.zmin.shape[1],
+                                                          td.TILE_PX, per, p.specular, p.indexing), repeat)
+    print(f"tiled {extra_lights} lights evaluate_tiles  : best {lo:6.2f} s, median {med:6.2f} s")
 
 
 if __name__ == "__main__":
