@@ -325,6 +325,7 @@ class EvalBackend(Backend):
         self.const_rows = const_rows
         self.outputs: dict[int, np.ndarray] = {}
         self.fetch_coords: list[tuple[np.ndarray, np.ndarray]] = []
+        self._coords: dict[tuple, tuple] = {}  # (id(uv), size, offset, wrap) -> (uv, (u, v))
         self.a0_indices: dict[int, list[np.ndarray]] = {}  # read id -> register per pixel, per run
         # (of ``register_dtype``: int8 for the light shaders' arrays)
         self._quiet = False  # numpy's floating-point warnings already off (``run``)
@@ -431,7 +432,7 @@ class EvalBackend(Backend):
         wrap = address == "wrap"
         if data.ndim == 3 and data.dtype == np.float32 and uv.data.ndim >= 2:
             u, v, out = fetch(data, uv.data, (b.width, b.height), offset, filter, wrap, signed)
-            self.fetch_coords.append((u, v))
+            self.fetch_coords.append(self._shared_coords(uv.data, (b.width, b.height), offset, wrap, u, v))
             return Val(self, out, b.format.channels)
         u = uv.data[..., 0].astype(np.float64) * b.width + offset[0]
         v = uv.data[..., 1].astype(np.float64) * b.height + offset[1]
@@ -439,6 +440,17 @@ class EvalBackend(Backend):
         self.fetch_coords.append((u.astype(np.float32), v.astype(np.float32)))
         out = sample(data, u, v, filter, wrap=address == "wrap")
         return Val(self, out * 2.0 - 1.0 if signed else out, b.format.channels)
+
+    def _shared_coords(self, uv: np.ndarray, size, offset, wrap: bool, u, v) -> tuple:
+        """The fetch's texel coordinates, as the very arrays of an earlier fetch of this run at
+        the same ``uv`` array, texture size, offset and addressing (equal by construction), so
+        fetches of several textures at one coordinate hold one copy of it, not one each."""
+        key = (id(uv), size, (float(offset[0]), float(offset[1])), wrap)
+        seen = self._coords.get(key)
+        if seen is not None and seen[0] is uv:
+            return seen[1]
+        self._coords[key] = (uv, (u, v))  # the uv array is kept so that its id stays its own
+        return u, v
 
     def export(self, target, v):
         self.outputs[int(target)] = v.data
