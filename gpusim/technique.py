@@ -21,6 +21,8 @@ and optionally
 - ``REPORT_SECTION``: its section of the reproduction report, a callable
   ``section(out, data) -> list[str]`` or the name of one (``"pkg.mod"`` for its ``section``,
   or ``"pkg.mod:function"``);
+- ``forget_evaluations()``: drop the evaluations it keeps for parameter sets a caller is done
+  with (default: every ``lru_cache`` at the module's top level is cleared);
 - ``peak_bytes(p) -> gpusim.budget.MemoryEstimate``: the peak memory of a run at ``p``, from its
   sizes, so that ``gpusim run`` and ``gpusim sweep`` refuse what the machine cannot hold before
   starting (default: none, not checked).
@@ -251,9 +253,15 @@ def _registry() -> dict[str, object]:
 
 
 def forget(tech: ModuleType) -> None:
-    """Drop what a technique module keeps between runs: every ``functools.lru_cache`` at its
-    top level (its evaluated images, traces and cache lines), so a caller that is done with the
-    technique (``gpusim reproduce`` after its rows) does not hold them to the end."""
+    """Drop what a technique module keeps between runs, so that a caller done with a set of its
+    parameters (``gpusim reproduce`` after a group of rows) does not hold it to the end: what its
+    ``forget_evaluations()`` drops (the per-parameter evaluations, keeping the scene's G-buffer
+    and the like that other parameters reuse), or else every ``functools.lru_cache`` at its top
+    level."""
+    own = getattr(tech, "forget_evaluations", None)
+    if callable(own):
+        own()
+        return
     for value in vars(tech).values():
         clear = getattr(value, "cache_clear", None)
         if callable(clear) and hasattr(value, "cache_info"):

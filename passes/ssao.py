@@ -193,6 +193,11 @@ def _evaluate(p: Params):
     return evaluate_gbuffer(gbuffer(p), p)
 
 
+def forget_evaluations() -> None:
+    """Drop the kept evaluations (``gpusim.technique.forget``); the G-buffers stay."""
+    _evaluate.cache_clear()
+
+
 def evaluate_gbuffer(gb, p: Params, with_left_out: bool = True):
     """Images and evaluated passes of the AO pipeline on G-buffer ``gb`` (``p.scene`` unused):
     ``(images, passes, extras, size)``; extras holds passes costed only for what was left out

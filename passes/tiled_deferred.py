@@ -312,6 +312,13 @@ def _evaluate_culled(p: Params, per_draw: tuple[tuple[str, int], ...]):
     return {"lit": tonemap(hdr, gb, load_scene(p.scene).sky_color)}, tuple(draws)
 
 
+def forget_evaluations() -> None:
+    """Drop the kept light evaluations (``gpusim.technique.forget``): the G-buffer, its
+    classification and the culling, which other light types and counts reuse, stay."""
+    _evaluate.cache_clear()
+    _evaluate_culled.cache_clear()
+
+
 def tonemap(hdr: np.ndarray, gb, sky_color) -> np.ndarray:
     """Reinhard ``x / (1 + x)`` after ``EXPOSURE``, the sky in its colour: for the picture only."""
     exposed = hdr * EXPOSURE
