@@ -48,13 +48,17 @@ def row_bottleneck(frame: FrameResult, metric: str, tech=None) -> str:
     return max(steps, key=lambda s: s.total_clk).bottleneck
 
 
-def run_row(tech, row, machine: Machine, level: str, *, listener=None) -> tuple[float, FrameResult]:
+def run_row(tech, row, machine: Machine, level: str, *, listener=None,
+            between=None) -> tuple[float, FrameResult]:
     """A row's predicted value and the frame behind it; ``listener`` (``gpusim.cost.listen``)
-    is told every draw and resolve the row's runs cost."""
+    is told every draw and resolve the row's runs cost; ``between`` (if given) is called after
+    the row's own run and before the run it is measured against."""
     kw = run_keywords(tech.run, listener)
     frame = tech.run(make_params(tech.Params, row.params), machine, level, **kw)
     value = tech.metric(frame, row.metric)
     if row.against:
+        if between is not None:
+            between()
         other = tech.run(make_params(tech.Params, {**row.params, **row.against}), machine, level, **kw)
         value = value / tech.metric(other, row.metric)
     return value, frame
@@ -81,18 +85,22 @@ def predict_rows(level: str = MAIN_LEVEL, machines: dict[str, Machine] | None = 
         groups.setdefault((item[1].NAME, repr(sorted(item[2].params.items()))), []).append(item)
     out = []
     for items in sorted(groups.values(), key=lambda g: g[0][1].NAME):
-        for rid, tech, row in items:
-            out.append(_predict(rid, tech, row, machines, level, listener, published))
+        items = sorted(items, key=lambda item: bool(item[2].against))  # ratio rows last
+        for k, (rid, tech, row) in enumerate(items):
+            last = k == len(items) - 1 and not keep_evaluations
+            between = (lambda t=tech: forget(t)) if last else None
+            out.append(_predict(rid, tech, row, machines, level, listener, published, between))
         if not keep_evaluations:
             forget(items[0][1])
     return sorted(out, key=lambda r: order[r.id])
 
 
-def _predict(rid: str, tech, row, machines: dict, level: str, listener, published) -> RowResult:
-    """One row's prediction beside its published figure."""
+def _predict(rid: str, tech, row, machines: dict, level: str, listener, published,
+             between=None) -> RowResult:
+    """One row's prediction beside its published figure (``between``: see ``run_row``)."""
     if row.machine not in machines:
         machines[row.machine] = load_machine(row.machine)
-    pred, frame = run_row(tech, row, machines[row.machine], level, listener=listener)
+    pred, frame = run_row(tech, row, machines[row.machine], level, listener=listener, between=between)
     pub: Published | None = published.get(rid)
     return RowResult(
         rid, tech.NAME, row.machine, level, pred,
