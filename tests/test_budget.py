@@ -71,7 +71,7 @@ def test_a_bad_limit_is_one_line(monkeypatch, value):
 def test_a_technique_without_an_estimate_is_not_checked(monkeypatch, tmp_path):
     from test_technique_registry import TINY
 
-    path = tmp_path / "tiny.py"
+    path = tmp_path / "no_estimate.py"  # not tiny.py: the registry tests load theirs by that stem
     path.write_text(TINY)
     monkeypatch.setenv(budget.ENV_LIMIT, "1")
     tech = technique.get(str(path))
