@@ -7,6 +7,9 @@
 - Tiled deferred with ``--lights`` extra lights (x360's lights per draw): the light culling
   pass's evaluation (``tiled_classify.evaluate_culling``) and the culled tile light draws'
   (``tiled_lights.evaluate_tiles``).
+- ``--kernels``: the evaluation kernels (evalops ``_arith_kernel`` mad, ``_dot_kernel`` dp4,
+  sample ``_fetch_kernel`` bilinear) serial against their ``prange`` twins over growing pixel
+  counts: the break-even behind ``evalops.PARALLEL_MIN``.
 Best and median of N, compiled kernels (a first call is made before timing).
 """
 from __future__ import annotations
@@ -35,7 +38,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--lights", type=int, default=1000, help="tiled deferred's extra_lights")
+    ap.add_argument("--kernels", action="store_true", help="only the serial/parallel kernel figures")
     args = ap.parse_args()
+    if args.kernels:
+        kernels(max(args.repeat, 20))
+        return
     p = make_params(ssao_blur.Params, {"variant": "gauss9_bilinear_r8"})
     _, done = ssao_blur.evaluate(p)
     d = done[0].run.draw
@@ -55,6 +62,32 @@ def main() -> None:
     lo, med = best_of(lambda: ssao.evaluate_gbuffer(gb, sp), max(1, args.repeat // 2))
     print(f"ssao evaluate_gbuffer {gb.width}x{gb.height}: best {lo:6.2f} s, median {med:6.2f} s")
     tiled(args.lights, max(1, args.repeat // 2))
+
+
+def kernels(repeat: int) -> None:
+    """Serial against parallel (``prange``) evaluation kernels at growing pixel counts, best of
+    ``repeat``: mad over 4 components with a broadcast operand, dp4, one bilinear fetch."""
+    from gpusim.shader import evalops, sample
+
+    rng = np.random.default_rng(0)
+    tex = rng.uniform(size=(360, 640, 1)).astype(np.float32)
+    for px in (2048, 8192, 16384, 32768, 65536, 230400):
+        x, z = (rng.standard_normal((px, 4)).astype(np.float32) for _ in range(2))
+        y = rng.standard_normal((px, 1)).astype(np.float32)
+        o4, o1 = np.empty((px, 4), np.float32), np.empty(px, np.float32)
+        uv = rng.uniform(size=(px, 2)).astype(np.float32)
+        cu, cv = np.empty(px, np.float32), np.empty(px, np.float32)
+        fargs = (uv, 640.0, 360.0, 0.5, 0.0, 640, 360, tex, True, False, False, cu, cv, o4[:, :1])
+        cases = {"mad x4": (evalops._arith_kernel, evalops._arith_kernel_par, (evalops.MAD, x, y, z, o4)),
+                 "dp4": (evalops._dot_kernel, evalops._dot_kernel_par, (x, z, o1)),
+                 "fetch": (sample._fetch_kernel, sample._fetch_kernel_par, fargs)}
+        line = []
+        for name, (ser, par, a) in cases.items():
+            ser(*a), par(*a)
+            ts = best_of(lambda: ser(*a), repeat)[0]
+            tp = best_of(lambda: par(*a), repeat)[0]
+            line.append(f"{name} {ts * 1e6:7.0f}/{tp * 1e6:7.0f} us")
+        print(f"{px:6d} px serial/parallel: " + ", ".join(line))
 
 
 def tiled(extra_lights: int, repeat: int) -> None:

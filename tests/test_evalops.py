@@ -153,3 +153,66 @@ def test_register_dtype_holds_every_index_and_the_padding():
                     (32769, np.int32)]:
         t = register_dtype(n)
         assert t == want and np.iinfo(t).max >= n - 1 and np.iinfo(t).min <= -1
+
+
+def _bits_equal(a, b):
+    """Every bit the same, NaN payloads included (the serial and parallel twins do the same
+    operations, so not even a NaN may differ)."""
+    assert a.dtype == b.dtype and a.shape == b.shape
+    assert np.array_equal(a.view(np.uint32), b.view(np.uint32))
+
+
+LARGE = (240, 320)  # 76,800 pixels: above evalops.PARALLEL_MIN at every width
+
+
+@pytest.mark.parametrize("op", [evalops.ADD, evalops.MUL, evalops.MAD])
+@pytest.mark.parametrize("comps", [(4, 1, 1), (1, 4, 4), (3, 3, 1), (4, 4, 4)])
+@pytest.mark.parametrize("kinds", [("full", "full", "full"), ("strided", "uniform", "full"),
+                                   ("uniform", "strided", "strided")])
+def test_parallel_arith_kernel_is_bit_identical_to_serial(op, comps, kinds):
+    """``_arith_kernel_par`` against ``_arith_kernel`` on large operands with NaN, infinities and
+    denormals, strided and broadcast (stride-0) views, and through ``arith`` (which takes the
+    parallel twin at this size) against numpy."""
+    rng = np.random.default_rng(op * 100 + sum(comps))
+    srcs = [_operand(rng, LARGE, c, k) for c, k in zip(comps, kinds)]
+    flat = [s.reshape(-1, s.shape[-1]) for s in srcs]
+    n = max(comps[:3 if op == evalops.MAD else 2])
+    ser = np.empty((flat[0].shape[0], n), np.float32)
+    par = np.full_like(ser, np.nan)
+    evalops._arith_kernel(op, flat[0], flat[1], flat[2], ser)
+    evalops._arith_kernel_par(op, flat[0], flat[1], flat[2], par)
+    _bits_equal(par, ser)
+    name = {evalops.ADD: "add", evalops.MUL: "mul", evalops.MAD: "mad"}[op]
+    arity = 3 if op == evalops.MAD else 2
+    with np.errstate(all="ignore"):
+        _same(evalops.arith(op, *srcs[:arity]), _numpy(name, srcs[:arity]))
+
+
+@pytest.mark.parametrize("comps", [3, 4])
+@pytest.mark.parametrize("widths", [(4, 4), (4, 1), (1, 3), (3, 3)])
+@pytest.mark.parametrize("kinds", [("full", "full"), ("strided", "uniform"), ("uniform", "strided")])
+def test_parallel_dot_kernel_is_bit_identical_to_serial(comps, widths, kinds):
+    """``_dot_kernel_par`` against ``_dot_kernel`` on large operands (specials, strided and
+    broadcast views), and ``dot`` at that size against the numpy reference."""
+    rng = np.random.default_rng(comps * 10 + widths[0] + 3 * widths[1])
+    a, b = (_operand(rng, LARGE, w, k) for w, k in zip(widths, kinds))
+    x, y = a[..., :comps].reshape(-1, min(comps, widths[0])), b[..., :comps].reshape(-1, min(comps, widths[1]))
+    ser = np.empty(x.shape[0], np.float32)
+    par = np.full_like(ser, np.nan)
+    evalops._dot_kernel(x, y, ser)
+    evalops._dot_kernel_par(x, y, par)
+    _bits_equal(par, ser)
+    with np.errstate(all="ignore"):
+        _same(evalops.dot(a, b, comps), _numpy_dot(a, b, comps))
+
+
+def test_parallel_path_is_main_process_main_thread_only():
+    """Small work and other threads take the serial kernel (see ``use_parallel``)."""
+    import threading
+
+    assert not evalops.use_parallel(evalops.PARALLEL_MIN - 1)
+    seen = []
+    t = threading.Thread(target=lambda: seen.append(evalops.use_parallel(10 ** 7)))
+    t.start()
+    t.join()
+    assert seen == [False]

@@ -93,3 +93,35 @@ def test_fetch_of_a_broadcast_uv_keeps_its_shape():
     want = _reference(texels, uv, (4, 3), (0.0, 0.0), "bilinear", False, False)
     for g, r in zip(got, want):
         _same(g, r)
+
+
+@pytest.mark.parametrize("filt", ["point", "bilinear"])
+@pytest.mark.parametrize("wrap", [False, True])
+@pytest.mark.parametrize("channels", [1, 4])
+def test_parallel_fetch_kernel_is_bit_identical_to_serial(filt, wrap, channels):
+    """``_fetch_kernel_par`` against ``_fetch_kernel`` over a large strided uv (adversarial
+    coordinates: NaN, infinities, huge, texel edges), a bound size unlike the texels' and signed
+    reads, and ``fetch`` at that size (the parallel twin) against the numpy reference."""
+    from gpusim.shader import sample as smp
+
+    rng = np.random.default_rng(channels * 4 + wrap * 2 + (filt == "point"))
+    w, h = 64, 36
+    texels = rng.uniform(-3, 3, (h, w, channels)).astype(np.float32)
+    texels.flat[::7] = np.float32(1e38)
+    uv4 = np.empty((200, 200, 4), np.float32)  # 40,000 pixels, above PARALLEL_MIN
+    uv4[..., :2] = rng.choice(_adversarial_uv(rng, w, h).reshape(-1), (200, 200, 2))
+    flat = uv4[..., :2].reshape(-1, 2)
+    for size, offset, signed in [((w, h), (0.5, -0.5), False), ((w + 1, 2 * h), (-1.3333, 1e9), True)]:
+        res = []
+        for kernel in (smp._fetch_kernel, smp._fetch_kernel_par):
+            cu = np.full(flat.shape[0], np.nan, np.float32)
+            cv = cu.copy()
+            out = np.full((flat.shape[0], channels), np.nan, np.float32)
+            kernel(flat, float(size[0]), float(size[1]), float(offset[0]), float(offset[1]),
+                   size[0], size[1], texels, filt == "bilinear", wrap, signed, cu, cv, out)
+            res.append((cu, cv, out))
+        for s, p in zip(*res):
+            _same(p, s)
+        for g, r in zip(fetch(texels, uv4[..., :2], size, offset, filt, wrap, signed),
+                        _reference(texels, uv4[..., :2], size, offset, filt, wrap, signed)):
+            _same(g, r)

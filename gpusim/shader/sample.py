@@ -9,7 +9,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
+
+from gpusim.shader.evalops import use_parallel
 
 BILINEAR_WEIGHT_BITS = 8
 
@@ -105,56 +107,74 @@ def _fix(i, size, wrap):
     return i
 
 
+@njit(cache=True, inline="always")
+def _fetch_pixel(p, uv, scale_u, scale_v, off_u, off_v, bind_w, bind_h, texels, bilinear, wrap,
+                 signed, cu, cv, out):
+    """Pixel ``p`` of ``_fetch_kernel``: writes only ``cu[p]``, ``cv[p]`` and ``out[p]`` (the
+    serial and parallel loops share it, so they compute the same bits)."""
+    h, w, nc = texels.shape
+    scale = float(1 << BILINEAR_WEIGHT_BITS)
+    inv_scale = 1.0 / scale  # a power of two: multiplying by it is dividing, exactly
+    one = np.float32(1.0)
+    two = np.float32(2.0)
+    fw, fh = float(w), float(h)
+    u = _address(np.float64(uv[p, 0]) * scale_u + off_u, float(bind_w), wrap)
+    v = _address(np.float64(uv[p, 1]) * scale_v + off_v, float(bind_h), wrap)
+    cu[p] = np.float32(u)
+    cv[p] = np.float32(v)
+    if not (bind_w == w and bind_h == h):
+        u = _address(u, fw, wrap)
+        v = _address(v, fh, wrap)
+    elif wrap:  # addressing again is the identity on [0, size), and size wraps to 0
+        u = 0.0 if u == fw else u
+        v = 0.0 if v == fh else v
+    if not bilinear:
+        iu = _fix(np.int64(np.floor(u)), w, wrap)
+        iv = _fix(np.int64(np.floor(v)), h, wrap)
+        for c in range(nc):
+            t = texels[iv, iu, c]
+            out[p, c] = t * two - one if signed else t
+        return
+    su = u - 0.5
+    sv = v - 0.5
+    fu0 = np.floor(su)
+    fv0 = np.floor(sv)
+    fu = np.float32(np.rint((su - fu0) * scale) * inv_scale)
+    fv = np.float32(np.rint((sv - fv0) * scale) * inv_scale)
+    iu0 = np.int64(fu0)
+    iv0 = np.int64(fv0)
+    iu1 = _fix(iu0 + 1, w, wrap)
+    iv1 = _fix(iv0 + 1, h, wrap)
+    iu0 = _fix(iu0, w, wrap)
+    iv0 = _fix(iv0, h, wrap)
+    gu = one - fu
+    gv = one - fv
+    for c in range(nc):
+        top = texels[iv0, iu0, c] * gu + texels[iv0, iu1, c] * fu
+        bot = texels[iv1, iu0, c] * gu + texels[iv1, iu1, c] * fu
+        t = top * gv + bot * fv
+        out[p, c] = t * two - one if signed else t
+
+
 @njit(cache=True)
 def _fetch_kernel(uv, scale_u, scale_v, off_u, off_v, bind_w, bind_h, texels, bilinear, wrap,
                   signed, cu, cv, out):
     """Every pixel of one fetch: the coordinate arithmetic of ``EvalBackend.tfetch`` (float64),
     the float32 coordinates it records, then ``sample`` (which re-applies ``texel_coords``) with
     float32 filtering; ``signed`` maps the result to [-1, 1] in float32."""
-    h, w, nc = texels.shape
-    scale = float(1 << BILINEAR_WEIGHT_BITS)
-    inv_scale = 1.0 / scale  # a power of two: multiplying by it is dividing, exactly
-    same = bind_w == w and bind_h == h
-    one = np.float32(1.0)
-    two = np.float32(2.0)
-    fw, fh = float(w), float(h)
     for p in range(uv.shape[0]):
-        u = _address(np.float64(uv[p, 0]) * scale_u + off_u, float(bind_w), wrap)
-        v = _address(np.float64(uv[p, 1]) * scale_v + off_v, float(bind_h), wrap)
-        cu[p] = np.float32(u)
-        cv[p] = np.float32(v)
-        if not same:
-            u = _address(u, fw, wrap)
-            v = _address(v, fh, wrap)
-        elif wrap:  # addressing again is the identity on [0, size), and size wraps to 0
-            u = 0.0 if u == fw else u
-            v = 0.0 if v == fh else v
-        if not bilinear:
-            iu = _fix(np.int64(np.floor(u)), w, wrap)
-            iv = _fix(np.int64(np.floor(v)), h, wrap)
-            for c in range(nc):
-                t = texels[iv, iu, c]
-                out[p, c] = t * two - one if signed else t
-            continue
-        su = u - 0.5
-        sv = v - 0.5
-        fu0 = np.floor(su)
-        fv0 = np.floor(sv)
-        fu = np.float32(np.rint((su - fu0) * scale) * inv_scale)
-        fv = np.float32(np.rint((sv - fv0) * scale) * inv_scale)
-        iu0 = np.int64(fu0)
-        iv0 = np.int64(fv0)
-        iu1 = _fix(iu0 + 1, w, wrap)
-        iv1 = _fix(iv0 + 1, h, wrap)
-        iu0 = _fix(iu0, w, wrap)
-        iv0 = _fix(iv0, h, wrap)
-        gu = one - fu
-        gv = one - fv
-        for c in range(nc):
-            top = texels[iv0, iu0, c] * gu + texels[iv0, iu1, c] * fu
-            bot = texels[iv1, iu0, c] * gu + texels[iv1, iu1, c] * fu
-            t = top * gv + bot * fv
-            out[p, c] = t * two - one if signed else t
+        _fetch_pixel(p, uv, scale_u, scale_v, off_u, off_v, bind_w, bind_h, texels, bilinear,
+                     wrap, signed, cu, cv, out)
+
+
+@njit(cache=True, parallel=True)
+def _fetch_kernel_par(uv, scale_u, scale_v, off_u, off_v, bind_w, bind_h, texels, bilinear,
+                      wrap, signed, cu, cv, out):
+    """``_fetch_kernel`` with its pixels split over numba's threads (each pixel writes only its
+    own outputs: no reduction, the same bits)."""
+    for p in prange(uv.shape[0]):
+        _fetch_pixel(p, uv, scale_u, scale_v, off_u, off_v, bind_w, bind_h, texels, bilinear,
+                     wrap, signed, cu, cv, out)
 
 
 def fetch(texels: np.ndarray, uv: np.ndarray, size: tuple[int, int], offset, filt: str,
@@ -173,7 +193,8 @@ def fetch(texels: np.ndarray, uv: np.ndarray, size: tuple[int, int], offset, fil
     cu = np.empty(n, np.float32)
     cv = np.empty(n, np.float32)
     out = np.empty((n, nc), np.float32)
-    _fetch_kernel(flat, float(size[0]), float(size[1]), float(offset[0]), float(offset[1]),
+    kernel = _fetch_kernel_par if use_parallel(n * nc) else _fetch_kernel
+    kernel(flat, float(size[0]), float(size[1]), float(offset[0]), float(offset[1]),
                   int(size[0]), int(size[1]), texels, filt == "bilinear", bool(wrap), bool(signed),
                   cu, cv, out)
     return cu.reshape(lead), cv.reshape(lead), out.reshape(lead + (nc,))
