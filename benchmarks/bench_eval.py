@@ -7,9 +7,9 @@
 - Tiled deferred with ``--lights`` extra lights (x360's lights per draw): the light culling
   pass's evaluation (``tiled_classify.evaluate_culling``) and the culled tile light draws'
   (``tiled_lights.evaluate_tiles``).
-- ``--kernels``: the evaluation kernels (evalops ``_arith_kernel`` mad, ``_dot_kernel`` dp4,
-  sample ``_fetch_kernel`` bilinear) serial against their ``prange`` twins over growing pixel
-  counts: the break-even behind ``evalops.PARALLEL_MIN``.
+- ``--kernels``: sample ``_fetch_kernel`` (bilinear) serial against its ``prange`` twin over
+  growing pixel counts: the break-even behind ``sample.PARALLEL_MIN``. (evalops' add/mul/mad
+  and dp3/dp4 kernels stay serial: as prange twins they were no faster on an idle machine.)
 Best and median of N, compiled kernels (a first call is made before timing).
 """
 from __future__ import annotations
@@ -65,29 +65,20 @@ def main() -> None:
 
 
 def kernels(repeat: int) -> None:
-    """Serial against parallel (``prange``) evaluation kernels at growing pixel counts, best of
-    ``repeat``: mad over 4 components with a broadcast operand, dp4, one bilinear fetch."""
-    from gpusim.shader import evalops, sample
+    """Serial against parallel (``prange``) ``_fetch_kernel`` (one bilinear fetch) at growing
+    pixel counts, best of ``repeat``: the break-even behind ``sample.PARALLEL_MIN``."""
+    from gpusim.shader import sample
 
     rng = np.random.default_rng(0)
     tex = rng.uniform(size=(360, 640, 1)).astype(np.float32)
-    for px in (2048, 8192, 16384, 32768, 65536, 230400):
-        x, z = (rng.standard_normal((px, 4)).astype(np.float32) for _ in range(2))
-        y = rng.standard_normal((px, 1)).astype(np.float32)
-        o4, o1 = np.empty((px, 4), np.float32), np.empty(px, np.float32)
+    for px in (2048, 8192, 32768, 65536, 230400):
         uv = rng.uniform(size=(px, 2)).astype(np.float32)
-        cu, cv = np.empty(px, np.float32), np.empty(px, np.float32)
-        fargs = (uv, 640.0, 360.0, 0.5, 0.0, 640, 360, tex, True, False, False, cu, cv, o4[:, :1])
-        cases = {"mad x4": (evalops._arith_kernel, evalops._arith_kernel_par, (evalops.MAD, x, y, z, o4)),
-                 "dp4": (evalops._dot_kernel, evalops._dot_kernel_par, (x, z, o1)),
-                 "fetch": (sample._fetch_kernel, sample._fetch_kernel_par, fargs)}
-        line = []
-        for name, (ser, par, a) in cases.items():
-            ser(*a), par(*a)
-            ts = best_of(lambda: ser(*a), repeat)[0]
-            tp = best_of(lambda: par(*a), repeat)[0]
-            line.append(f"{name} {ts * 1e6:7.0f}/{tp * 1e6:7.0f} us")
-        print(f"{px:6d} px serial/parallel: " + ", ".join(line))
+        a = (uv, 640.0, 360.0, 0.5, 0.0, 640, 360, tex, True, False, False,
+             np.empty(px, np.float32), np.empty(px, np.float32), np.empty((px, 1), np.float32))
+        sample._fetch_kernel(*a), sample._fetch_kernel_par(*a)
+        ts = best_of(lambda: sample._fetch_kernel(*a), repeat)[0]
+        tp = best_of(lambda: sample._fetch_kernel_par(*a), repeat)[0]
+        print(f"fetch {px:6d} px: serial {ts * 1e6:7.0f} us, parallel {tp * 1e6:7.0f} us")
 
 
 def tiled(extra_lights: int, repeat: int) -> None:

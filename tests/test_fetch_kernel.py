@@ -125,3 +125,17 @@ def test_parallel_fetch_kernel_is_bit_identical_to_serial(filt, wrap, channels):
         for g, r in zip(fetch(texels, uv4[..., :2], size, offset, filt, wrap, signed),
                         _reference(texels, uv4[..., :2], size, offset, filt, wrap, signed)):
             _same(g, r)
+
+
+def test_parallel_fetch_is_main_process_main_thread_only():
+    """Small fetches and other threads take the serial kernel (see ``use_parallel``)."""
+    import threading
+
+    from gpusim.shader import sample as smp
+
+    assert not smp.use_parallel(smp.PARALLEL_MIN - 1)
+    seen = []
+    t = threading.Thread(target=lambda: seen.append(smp.use_parallel(10 ** 7)))
+    t.start()
+    t.join()
+    assert seen == [False]

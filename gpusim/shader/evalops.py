@@ -9,47 +9,10 @@ numpy's on every non-NaN value (tests/test_evalops.py).
 """
 from __future__ import annotations
 
-import multiprocessing
-import threading
-
 import numpy as np
-from numba import get_num_threads, njit, prange
+from numba import njit
 
 ADD, MUL, MAD = 0, 1, 2
-
-# Output elements from which a kernel's pixel loop runs on numba's threads (``prange``): below
-# it, starting the threads costs more than the second core gives (benchmarks/bench_eval.py
-# ``kernels`` measures the break-even).
-PARALLEL_MIN = 32768
-
-
-def use_parallel(elements: int) -> bool:
-    """Whether a kernel over ``elements`` outputs takes its parallel twin: large enough work, in
-    the main thread of a process that is not a pool's worker, with more than one numba thread.
-
-    A second thread only pays when a core is idle: a ``gpusim sweep`` worker shares the cores
-    with its siblings, and there a launch waits milliseconds for its threads (benchmarks/
-    bench_eval.py ``kernels``); numba's workqueue layer (the fallback where neither TBB nor
-    OpenMP loads) aborts on launches from two threads at once, so a caller's own threads (a
-    Dask worker's) keep the serial path too. Both twins compute every output by the same
-    float32 operations, so the choice never changes a bit."""
-    return (elements >= PARALLEL_MIN and threading.current_thread() is threading.main_thread()
-            and multiprocessing.parent_process() is None and get_num_threads() > 1)
-
-
-@njit(cache=True, inline="always")
-def _arith_row(op, x, y, z, out, i, sx, sy, sz):
-    """Row ``i`` of ``_arith_kernel``: its own outputs only (the serial and parallel loops share
-    it, so they compute the same bits)."""
-    for k in range(out.shape[1]):
-        a = x[i, k * sx]
-        b = y[i, k * sy]
-        if op == MUL:
-            out[i, k] = a * b
-        elif op == ADD:
-            out[i, k] = a + b
-        else:
-            out[i, k] = a * b + z[i, k * sz]
 
 
 @njit(cache=True)
@@ -61,19 +24,15 @@ def _arith_kernel(op, x, y, z, out):
     sy = 1 if y.shape[1] == n else 0
     sz = 1 if z.shape[1] == n else 0
     for i in range(out.shape[0]):
-        _arith_row(op, x, y, z, out, i, sx, sy, sz)
-
-
-@njit(cache=True, parallel=True)
-def _arith_kernel_par(op, x, y, z, out):
-    """``_arith_kernel`` with its rows split over numba's threads (each row writes only its own
-    outputs: no reduction, the same bits)."""
-    n = out.shape[1]
-    sx = 1 if x.shape[1] == n else 0
-    sy = 1 if y.shape[1] == n else 0
-    sz = 1 if z.shape[1] == n else 0
-    for i in prange(out.shape[0]):
-        _arith_row(op, x, y, z, out, i, sx, sy, sz)
+        for k in range(n):
+            a = x[i, k * sx]
+            b = y[i, k * sy]
+            if op == MUL:
+                out[i, k] = a * b
+            elif op == ADD:
+                out[i, k] = a + b
+            else:
+                out[i, k] = a * b + z[i, k * sz]
 
 
 def _flat(a: np.ndarray) -> np.ndarray:
@@ -97,18 +56,8 @@ def arith(op: int, *srcs: np.ndarray) -> np.ndarray | None:
         return out if op == MUL else np.add(out, srcs[2], out=out)
     flat = [_flat(s) for s in srcs]
     z = flat[2] if op == MAD else flat[0]
-    kernel = _arith_kernel_par if use_parallel(out.size) else _arith_kernel
-    kernel(op, flat[0], flat[1], z, out.reshape(-1, n))
+    _arith_kernel(op, flat[0], flat[1], z, out.reshape(-1, n))
     return out
-
-
-@njit(cache=True, inline="always")
-def _dot_row(x, y, out, i, n, sx, sy):
-    """Row ``i`` of ``_dot_kernel`` (shared by the serial and parallel loops: the same bits)."""
-    acc = x[i, 0] * y[i, 0]
-    for k in range(1, n):
-        acc = acc + x[i, k * sx] * y[i, k * sy]
-    out[i] = acc
 
 
 @njit(cache=True)
@@ -119,18 +68,10 @@ def _dot_kernel(x, y, out):
     sx = 1 if x.shape[1] == n else 0
     sy = 1 if y.shape[1] == n else 0
     for i in range(out.shape[0]):
-        _dot_row(x, y, out, i, n, sx, sy)
-
-
-@njit(cache=True, parallel=True)
-def _dot_kernel_par(x, y, out):
-    """``_dot_kernel`` with its rows split over numba's threads (each row's sum stays within
-    one iteration, in component order: no reduction across rows, the same bits)."""
-    n = max(x.shape[1], y.shape[1])
-    sx = 1 if x.shape[1] == n else 0
-    sy = 1 if y.shape[1] == n else 0
-    for i in prange(out.shape[0]):
-        _dot_row(x, y, out, i, n, sx, sy)
+        acc = x[i, 0] * y[i, 0]
+        for k in range(1, n):
+            acc = acc + x[i, k * sx] * y[i, k * sy]
+        out[i] = acc
 
 
 def dot(a: np.ndarray, b: np.ndarray, comps: int) -> np.ndarray | None:
@@ -146,6 +87,5 @@ def dot(a: np.ndarray, b: np.ndarray, comps: int) -> np.ndarray | None:
     if x.shape[-1] not in (1, n) or y.shape[-1] not in (1, n):
         return None
     out = np.empty(lead, np.float32)
-    kernel = _dot_kernel_par if use_parallel(out.size * n) else _dot_kernel
-    kernel(_flat(x), _flat(y), out.reshape(-1))
+    _dot_kernel(_flat(x), _flat(y), out.reshape(-1))
     return out

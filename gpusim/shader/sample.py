@@ -9,11 +9,31 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+import multiprocessing
+import threading
 
-from gpusim.shader.evalops import use_parallel
+from numba import get_num_threads, njit, prange
 
 BILINEAR_WEIGHT_BITS = 8
+
+# Pixels x channels from which ``fetch`` runs its pixel loop on numba's threads (``prange``):
+# on an idle 2-core machine the parallel kernel is faster from ~2k pixels, but a launch whose
+# second thread finds its core busy waits milliseconds, so only large fetches take it
+# (benchmarks/bench_eval.py --kernels).
+PARALLEL_MIN = 32768
+
+
+def use_parallel(elements: int) -> bool:
+    """Whether a fetch over ``elements`` outputs takes ``_fetch_kernel_par``: large enough work,
+    in the main thread of a process that is not a pool's worker, with more than one numba thread.
+
+    A second thread only pays when a core is idle: ``gpusim sweep`` workers share the cores with
+    their siblings, where a launch waits milliseconds for its threads; numba's workqueue layer
+    (the fallback where neither TBB nor OpenMP loads) aborts on launches from two threads at
+    once, so a caller's own threads (a Dask worker's) keep the serial kernel too. Both kernels
+    compute every output by the same operations, so the choice never changes a bit."""
+    return (elements >= PARALLEL_MIN and threading.current_thread() is threading.main_thread()
+            and multiprocessing.parent_process() is None and get_num_threads() > 1)
 
 
 def _axis(coord: np.ndarray, size: int, filt: str, wrap: bool):
