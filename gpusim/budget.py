@@ -17,10 +17,11 @@ from gpusim.errors import GpusimError
 
 ENV_LIMIT = "GPUSIM_MEMORY_BYTES"
 GB = 1 << 30
-BASE_BYTES = 200 << 20
+BASE_BYTES = 320 << 20
 """Resident bytes of a ``gpusim run`` before its first image: the interpreter, numpy, numba and
-the compiled kernels (the intercept of ``benchmarks/bench_memory.py``'s fits, 163-191 MB on the
-development machine, rounded up)."""
+the compiled kernels. ``benchmarks/bench_memory.py``'s fits give 163-191 MB with numba's cache
+warm; a fresh install's first run compiles its kernels in-process, about 110 MB more (277 MB
+measured for ssao_blur at 1280x720 where the warm fit gives 208): rounded up from that."""
 
 
 @dataclass(frozen=True)
