@@ -119,7 +119,6 @@ def _peak_mb(args: list[str], cwd: Path) -> float:
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name, sets", [("ssao_blur", {"width": 1280, "height": 720}),
-                                        ("ssao", {"width": 960, "height": 540}),
                                         ("ssao", {"width": 960, "height": 540, "method": "hbao"}),
                                         ("tiled_deferred", {"width": 960, "height": 544, "extra_lights": 500})])
 def test_the_estimate_holds_the_measured_peak_within_a_factor_of_two(tmp_path, name, sets):

@@ -200,8 +200,13 @@ def gated(point, machine):
 
 
 if __name__ == "__main__":
+    import signal
+
     from gpusim.cli import main
 
+    # Ctrl-C as a terminal's foreground process gets it, however the suite was started (a
+    # shell's background job inherits SIGINT ignored, and Python then installs no handler)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     backends.run_point = gated
     sys.exit(main(sys.argv[1:]))
 """
