@@ -111,11 +111,12 @@ ROWS: list[Row] = [
 ]
 
 
-PEAK_PER_PX_BYTES = {"line": (450.0, 3.0), "point": (450.0, 3.0), "hbao": (600.0, 0.0)}
+PEAK_PER_PX_BYTES = {"line": (450.0, 3.0), "point": (450.0, 3.0), "hbao": (700.0, 0.0)}
 """Resident bytes per frame pixel of a run by AO method, (fixed, per AO sample): the G-buffer,
 every pass's output, the fetch coordinates of each sample and the left-out upsample and
 composite. From ``benchmarks/bench_memory.py``'s fits (line, 8 samples: 451 bytes; HBAO: 564)
-and runs at 1280x720 with 2, 8 and 32 samples (548, 561, 610 MB), rounded up."""
+and runs at 1280x720 with 2, 8 and 32 samples (548, 561, 610 MB), rounded up; HBAO up to 700 for a
+fresh install's first run, which compiles its kernels (621 MB measured at 960x540)."""
 
 
 def peak_bytes(p: Params) -> MemoryEstimate:
