@@ -211,6 +211,16 @@ class DrawCost:
     counts: dict[str, float] = field(default_factory=dict)
 
 
+def executed_fetches(name: str, trace: ir.Trace, evaluated: int) -> tuple[int, ...]:
+    """The trace's executed fetch ops, checked against the ``evaluated`` fetches the shader ran
+    (a count that differs means the trace is of another shader): every evaluation path's check."""
+    executed = tuple(trace.executed_fetches())
+    if len(executed) != evaluated:
+        raise GpusimError(f"draw {name}: its shader ran {evaluated} fetches where "
+                          f"its trace runs {len(executed)} (the trace is of another shader?)")
+    return executed
+
+
 def run_draw(draw: Draw, trace: ir.Trace | None = None, programs: dict | None = None) -> DrawRun:
     """Evaluate and trace ``draw``. Draws of one shader whose constants alone differ (a tile's
     lights) may pass the ``trace`` of the first and share its scheduled ``programs``."""
@@ -218,10 +228,7 @@ def run_draw(draw: Draw, trace: ir.Trace | None = None, programs: dict | None = 
         trace = trace_shader(draw.name, draw.shader, draw.textures, **draw.params)
     sh = eval_shader(draw.name, draw.shader, draw.textures, draw.texels,
                      draw.coverage.width, draw.coverage.height, draw.viewport, **draw.params)
-    executed = trace.executed_fetches()
-    if len(executed) != len(sh.fetch_coords):
-        raise GpusimError(f"draw {draw.name}: its shader ran {len(sh.fetch_coords)} fetches where "
-                          f"its trace runs {len(executed)} (the trace is of another shader?)")
+    executed = executed_fetches(draw.name, trace, len(sh.fetch_coords))
     outs = {}
     for i, rt in enumerate(draw.targets):
         if i in sh.outputs:
@@ -233,7 +240,7 @@ def run_draw(draw: Draw, trace: ir.Trace | None = None, programs: dict | None = 
                 data = np.where(draw.coverage.mask[..., None], data, draw.dest[i])
             outs[i] = rt.format.round_trip(data)
     return DrawRun(draw, trace, outs, sh.fetch_coords, programs={} if programs is None else programs,
-                   a0_indices=sh.a0_indices, fetch_entry_ops=tuple(executed))
+                   a0_indices=sh.a0_indices, fetch_entry_ops=executed)
 
 
 SUMMED_COUNTS = ("vectors", "quads", "issue_end_clk", "alu_idle_clk", "edram_bands")

@@ -16,8 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gpusim.draw import Draw, DrawRun, RenderTarget, run_draw
-from gpusim.errors import GpusimError
+from gpusim.draw import Draw, DrawRun, RenderTarget, executed_fetches, run_draw
 from gpusim.pipeline import EvaluatedPass
 from gpusim.shader.formats import get_format
 from gpusim.shader.ir import TextureBinding
@@ -168,10 +167,7 @@ def run_in_bands(draw: Draw, band_px: int = BAND_PX) -> DrawRun:
     rows = max(1, band_px // max(w, 1))
     bands = [EvalBackend(draw.name, draw.textures, draw.texels, w, min(rows, h - y0), (0, y0, w, h))
              .run(draw.shader, **draw.params) for y0 in range(0, h, rows)]
-    executed = tuple(trace.executed_fetches())
-    if len(executed) != len(bands[0].fetch_coords):
-        raise GpusimError(f"draw {draw.name}: its shader ran {len(bands[0].fetch_coords)} fetches "
-                          f"where its trace runs {len(executed)} (the trace is of another shader?)")
+    executed = executed_fetches(draw.name, trace, len(bands[0].fetch_coords))
     outs = {}
     for i, rt in enumerate(draw.targets):
         if i in bands[0].outputs:

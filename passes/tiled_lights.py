@@ -16,8 +16,8 @@ import numpy as np
 
 from gpusim import progress
 from gpusim.cost import uses_real_lines
-from gpusim.draw import Draw, DrawCost, DrawRun, LineCache, LineKey, RenderTarget, cost_draw, sum_costs
-from gpusim.errors import GpusimError
+from gpusim.draw import (Draw, DrawCost, DrawRun, LineCache, LineKey, RenderTarget, cost_draw,
+                         executed_fetches, sum_costs)
 from gpusim.frame import PassCost
 from gpusim.machines import Machine
 from gpusim.shader.formats import get_format
@@ -156,10 +156,7 @@ def run_tile_draws(draws: list[Draw], trace, programs: dict, batched: str, tile_
     sh_ = EvalBackend(d0.name, d0.textures, d0.texels, tile_px, n * tile_px,
                       uv=uv.reshape(n * tile_px, tile_px, 2), const_rows=rows)
     sh_.run(d0.shader, **params)
-    executed = tuple(trace.executed_fetches())
-    if len(executed) != len(sh_.fetch_coords):
-        raise GpusimError(f"draw {d0.name}: its shader ran {len(sh_.fetch_coords)} fetches where "
-                          f"its trace runs {len(executed)} (the trace is of another shader?)")
+    executed = executed_fetches(d0.name, trace, len(sh_.fetch_coords))
     outs = {}
     for i, rt in enumerate(d0.targets):
         if i in sh_.outputs:
