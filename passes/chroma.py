@@ -346,8 +346,16 @@ def evaluate(p: Params, early_z: bool = True) -> tuple[dict[str, np.ndarray], tu
     (H, W)) and the evaluated passes of ``p``. The shaders hold no fp16 registers, so both
     machines compute the same images; ``early_z`` is the machine's (no draw tests depth)."""
     check(p)
-    src = colour(p.scene, p.width, p.height)
-    W, H = p.width, p.height
+    return process(p, colour(p.scene, p.width, p.height), early_z)
+
+
+def process(p: Params, src: np.ndarray, early_z: bool = True) -> tuple[dict[str, np.ndarray], tuple[ChromaPass, ...]]:
+    """``evaluate`` of a given (H, W, 4) colour frame (stored at fp16) instead of the scene's."""
+    check(p)
+    H, W = src.shape[:2]
+    if (W, H) != (p.width, p.height):
+        raise GpusimError(f"chroma: a {W}x{H} frame given for a {p.width}x{p.height} run")
+    src = HDR.round_trip(np.asarray(src, np.float32)).astype(np.float32)
     if p.form == "full":
         if p.post == "radial":
             ep, out = _draw("radial", shaders.radial, {"radius": p.radius}, {"src": (HDR, src)},

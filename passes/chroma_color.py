@@ -2,8 +2,10 @@
 ``chroma``): full-resolution luma, two chroma channels at quarter resolution (half width, half
 height: 2 values per 4 pixels, 1/8 of the frame's 4 x W x H samples), in YCoCg.
 
-Why YCoCg: its forward and inverse transforms have coefficients 1/4, 1/2 and 1 only, so both
-are exact in binary floating point (no rounding beyond the storage format's) and cost one dot
+Why YCoCg: its forward and inverse transforms have coefficients 1/4, 1/2 and 1 only, so the
+round trip is exact in float64 for fp16 inputs (11 significant bits, scaled by powers of two
+and summed over fp16's exponent range, fit float64's 53) and, on the GPU, loses only fp32
+rounding before the fp16 store (no irrational coefficients as in YCbCr); each costs one dot
 product per channel (``Y = R/4 + G/2 + B/4``, ``Co = (R - B)/2``, ``Cg = (-R + 2G - B)/4``;
 ``R = Y + Co - Cg``, ``G = Y + Cg``, ``B = Y - Co - Cg``); an HDR value needs no gamma or
 range the way YCbCr's video ranges assume. The chroma is the 2x2 box average (one bilinear tap
