@@ -238,3 +238,21 @@ def test_sweep_spec_tiny_run():
     df = run_sweep(doc, workers=1)
     assert len(df) == 4 and (df["status"] == "ok").all()
     assert (df["total_ms"] > 0).all()
+
+
+def test_report_section_reads_the_rows_runs_and_tabulates_every_form(tmp_path, monkeypatch):
+    from gpusim.machines import load_machine
+    from passes import chroma_report
+
+    class Data:  # the report's records: the rows' runs (here small)
+        rows = []
+
+        def frame(self, tech, machine, params):
+            return chroma.run(Params(width=64, height=32, **params), load_machine(machine), "vector")
+
+    monkeypatch.setattr(chroma_report, "TABLE_SIZE", (32, 16))
+    md = chroma_report.section(tmp_path, Data())
+    text = "\n".join(md)
+    assert "MiB" in text and "14 GiB/s" in text and "ratio 0.250" in text
+    assert sum(line.startswith("| gauss |") or line.startswith("| radial |") for line in md) == 8
+    assert (tmp_path / "chroma_luma_error.png").is_file()
