@@ -459,6 +459,13 @@ def pass_bytes(frame: FrameResult, passes: tuple[ChromaPass, ...]) -> dict[str, 
     return out
 
 
+def forget_evaluations() -> None:
+    """Drop the evaluated passes and references (``gpusim.technique.forget``), keeping the
+    scene's colour frame, which every form and row reuses."""
+    evaluate.cache_clear()
+    _references.cache_clear()
+
+
 def run(p: Params, machine: Machine, level: str, listener=None) -> FrameResult:
     """Cost the form's passes on ``machine`` at ``level``; the pictures come with the result, the
     bytes per pass in ``notes``."""

@@ -15,7 +15,6 @@ import pytest
 from gpusim.errors import GpusimError
 from passes import chroma
 from passes import chroma_color as cc
-from passes import chroma_shaders as shaders
 from passes.chroma import Params
 
 ROOT = Path(__file__).resolve().parents[1]
