@@ -201,7 +201,13 @@ def references(p: Params) -> dict[str, np.ndarray]:
 
 @lru_cache(maxsize=2)
 def _references(scene: str, width: int, height: int, post: str, radius: int) -> dict[str, np.ndarray]:
-    rgb = colour(scene, width, height)[..., :3].astype(np.float64)
+    return reference_images(colour(scene, width, height), post, radius)
+
+
+def reference_images(frame: np.ndarray, post: str, radius: int) -> dict[str, np.ndarray]:
+    """``references`` of a given (H, W, >=3) colour frame."""
+    rgb = np.asarray(frame, np.float64)[..., :3]
+    height, width = rgb.shape[:2]
     out = {"full": post_f64(rgb, post, radius)}
     if width % 2 == 0 and height % 2 == 0:
         y, c = cc.decompose_f64(rgb)

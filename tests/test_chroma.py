@@ -106,14 +106,11 @@ def test_unpacking_reads_every_pixel_back():
     """Unpacked with no post-process in between, each layout gives its luma back exactly
     (the mirror-mode UV and the saturated selector of the butterfly quad, the one-hot dp4 of
     the packed texel)."""
-    from gpusim.machines import load_machine
-
     colour = chroma.colour("night_street", W, H)
     luma = chroma.HDR.round_trip(np.asarray(cc.ycocg_f64(colour)[..., 0], np.float32))
     for form in ("packed", "butterfly"):
         got = ev(form)["luma"]
         assert np.allclose(got, chroma.R16F.round_trip(luma), rtol=FP16_REL, atol=1e-6)
-    assert load_machine("x360")  # the layouts hold no machine state
 
 
 # --- inputs ---------------------------------------------------------------------------------------
@@ -167,9 +164,11 @@ def test_special_images_no_nan(kind, post):
         assert np.abs(out).max() <= 65504.0
         if kind == "constant":
             assert np.allclose(out[..., :3], 0.7, rtol=2 * FP16_REL), form
-        if form != "full" and kind != "extremes":
-            ref = chroma.references(Params(post=post, width=24, height=16, radius=2))  # scene: unused
-            assert ref  # references exist for the size
+        ref = chroma.reference_images(chroma.HDR.round_trip(img), post, 2)
+        expect = ref["full"] if form == "full" else ref["subsampled"]
+        # fp16 steps of the frame's largest value: Y, Co, Cg each round at their own magnitude
+        peak = np.abs(expect).max()
+        assert np.allclose(out[..., :3], expect, rtol=0, atol=4 * FP16_REL * peak + 1e-6), (form, kind)
     # full colour of the primaries keeps them apart: each channel blurs on its own
     arrays, _ = chroma.process(Params(form="full", width=24, height=16, radius=1), _special("primaries"))
     assert arrays["output"][0, 1, 1] == 0.0  # a red pixel's neighbours are red: no green leaks in
