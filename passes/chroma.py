@@ -63,6 +63,7 @@ NAME = "chroma"
 FORMS = ("full", "luma", "packed", "butterfly")
 POSTS = ("gauss", "radial")
 SEAMS = ("strip", "none")
+TAPS = ("point", "bilinear")
 MAX_EDGE_PX = 4096
 REPORT_SECTION = "passes.chroma_report:section"
 MIB = 2 ** 20
@@ -82,6 +83,10 @@ class Params:
     width: int = field(default=1280, metadata={"min": 1, "max": MAX_EDGE_PX, "doc": "frame width, px"})
     height: int = field(default=720, metadata={"min": 1, "max": MAX_EDGE_PX, "doc": "frame height, px"})
     scene: str = field(default="night_street", metadata={"doc": "built-in scene whose lit HDR colour is blurred"})
+    taps: str = field(default="point", metadata={
+        "choices": TAPS, "only_with": {"post": ("gauss",)},
+        "doc": "the Gaussian's fetches: one point tap a texel, or bilinear taps (one per pair of "
+        "texels) where the layout allows it (not the packed horizontal pass)"})
     seams: str = field(default="strip", metadata={
         "choices": SEAMS, "only_with": {"form": ("butterfly",)},
         "doc": "the butterfly Gaussian's seams: fixed by the additive strip, or left (to see them)"})
@@ -318,7 +323,7 @@ def _luma_post(p: Params, src: np.ndarray, fmt, early_z: bool) -> tuple[list, np
             ep, out = _draw(name, shaders.packed_gauss_h, {"radius": p.radius}, {"src": (fmt, src)},
                             (name, fmt, w, h), early_z)
         else:
-            ep, out = _draw(name, shaders.gauss, {"axis": axis, "radius": p.radius},
+            ep, out = _draw(name, shaders.gauss, {"axis": axis, "radius": p.radius, "filter": p.taps},
                             {"src": (fmt, src)}, (name, fmt, w, h), early_z)
         strip = None
         if p.form == "butterfly" and p.seams == "strip":
@@ -338,7 +343,8 @@ def _chroma_post(p: Params, src: np.ndarray, early_z: bool) -> tuple[list, np.nd
         return [ChromaPass("chroma_radial", ep, ("chroma",), "chroma_radial")], out
     passes, name_in = [], "chroma"
     for name, axis in (("chroma_h", (1, 0)), ("chroma_v", (0, 1))):
-        ep, src = _draw(name, shaders.gauss, {"axis": axis, "radius": r}, {"src": (G16R16F, src)},
+        ep, src = _draw(name, shaders.gauss, {"axis": axis, "radius": r, "filter": p.taps},
+                        {"src": (G16R16F, src)},
                         (name, G16R16F, w, h), early_z)
         passes.append(ChromaPass(name, ep, (name_in,), name))
         name_in = name
@@ -367,9 +373,9 @@ def process(p: Params, src: np.ndarray, early_z: bool = True) -> tuple[dict[str,
             ep, out = _draw("radial", shaders.radial, {"radius": p.radius}, {"src": (HDR, src)},
                             ("radial", HDR, W, H), early_z)
             return {"colour": src, "output": out}, (ChromaPass("radial", ep, ("colour",), "radial"),)
-        e1, mid = _draw("blur_h", shaders.gauss, {"axis": (1, 0), "radius": p.radius},
+        e1, mid = _draw("blur_h", shaders.gauss, {"axis": (1, 0), "radius": p.radius, "filter": p.taps},
                         {"src": (HDR, src)}, ("blur_h", HDR, W, H), early_z)
-        e2, out = _draw("blur_v", shaders.gauss, {"axis": (0, 1), "radius": p.radius},
+        e2, out = _draw("blur_v", shaders.gauss, {"axis": (0, 1), "radius": p.radius, "filter": p.taps},
                         {"src": (HDR, mid)}, ("blur_v", HDR, W, H), early_z)
         return {"colour": src, "output": out}, (ChromaPass("blur_h", e1, ("colour",), "blur_h"),
                                                 ChromaPass("blur_v", e2, ("blur_h",), "blur_v"))

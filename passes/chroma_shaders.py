@@ -19,6 +19,11 @@ colour, and the butterfly texel), or the packed texel:
   is sum_k dp4(texel(i+k), W[j, k]); past the texture's edges clamp repeats the edge *texel*,
   not the edge pixel, so each outer tap that can leave the texture selects its edge pixel
   (``.xxxx`` / ``.wwww``) with a ``cmp``, keeping the unpacked form's border.
+  With ``filter="bilinear"`` (``taps``) the same kernel takes ``bilinear_gauss_taps``: one
+  fetch per pair of texels, on every layout where a filtered fetch blends one pixel's
+  neighbours (full colour, luma, the butterfly, the packed *vertical* pass); the packed
+  horizontal pass stays by hand. The butterfly's strip corrects the same texels either way
+  (a bilinear tap past the seam blends clamped edge texels, as point taps read them).
 - a radial blur towards the image centre: n = r + 1 point taps at c + (p - c) (1 - k / 64),
   equal weights. Point taps make every form read the very same pixels (``RADIAL_STEP`` is a
   power of two, so no tap lands on a texel boundary: with an even size, p - c is an odd
@@ -68,6 +73,20 @@ def gauss_taps(radius: int) -> Taps:
     k = np.arange(-radius, radius + 1)
     w = np.exp(-0.5 * (k / (radius / 2.0)) ** 2)
     return tuple((int(o), float(x)) for o, x in zip(k, w / w.sum()))
+
+
+def bilinear_gauss_taps(radius: int) -> tuple[tuple[float, float], ...]:
+    """The same Gaussian in bilinear taps: the centre texel alone, then each pair of texels
+    (1, 2), (3, 4), ... on each side as one tap between them at the offset that weights them in
+    the ratio of their weights (a lone last texel when r is odd): 1 + 2 ceil(r / 2) fetches."""
+    w = dict(gauss_taps(radius))
+    taps = [(0.0, w[0])]
+    for i in range(1, radius + 1, 2):
+        j = i + 1
+        wi, wj = w[i], w.get(j, 0.0)
+        off = (i * wi + j * wj) / (wi + wj)
+        taps += [(-off, wi + wj), (off, wi + wj)]
+    return tuple(sorted(taps))
 
 
 def radial_scales(radius: int, step: float = RADIAL_STEP) -> tuple[float, ...]:
@@ -146,13 +165,13 @@ def unpack_butterfly(sh):
 
 # -- separable Gaussian ---------------------------------------------------------------------------
 
-def gauss(sh, axis: tuple[int, int], radius: int, tex: str = "src"):
+def gauss(sh, axis: tuple[int, int], radius: int, tex: str = "src", filter: str = "point"):
     """One separable pass of ``tex``'s every channel (full colour, luma, packed vertical,
-    butterfly main pass, chroma)."""
+    butterfly main pass, chroma), in point taps or ``bilinear_gauss_taps``."""
     uv = sh.interp("uv", 2)
     acc = None
-    for off, w in gauss_taps(radius):
-        t = sh.tfetch(tex, uv, offset=(off * axis[0], off * axis[1]))
+    for off, w in (gauss_taps(radius) if filter == "point" else bilinear_gauss_taps(radius)):
+        t = sh.tfetch(tex, uv, offset=(off * axis[0], off * axis[1]), filter=filter)
         acc = t * w if acc is None else sh.mad(t, w, acc)
     sh.export(0, acc)
 

@@ -15,6 +15,7 @@ import pytest
 from gpusim.errors import GpusimError
 from passes import chroma
 from passes import chroma_color as cc
+from passes import chroma_shaders as shaders
 from passes.chroma import Params
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -24,8 +25,8 @@ FP16_REL = 2.0 ** -10  # one fp16 step, relative
 
 
 @lru_cache(maxsize=None)
-def ev(form: str, post: str = "gauss", seams: str = "strip", w: int = W, h: int = H):
-    return chroma.evaluate(Params(form=form, post=post, seams=seams, width=w, height=h))[0]
+def ev(form: str, post: str = "gauss", seams: str = "strip", w: int = W, h: int = H, taps: str = "point"):
+    return chroma.evaluate(Params(form=form, post=post, seams=seams, width=w, height=h, taps=taps))[0]
 
 
 @lru_cache(maxsize=None)
@@ -100,6 +101,28 @@ def test_butterfly_strip_fixes_the_seams():
     near[:, W // 2 - r: W // 2 + r] = True
     near[H // 2 - r: H // 2 + r, :] = True
     assert not (bad & ~near).any()
+
+
+def test_bilinear_taps_are_the_same_kernel():
+    """One fetch per pair of texels: the same Gaussian up to the filter's 8-bit weights (here
+    within 1 % of each pixel's luma), in every layout, the butterfly's seams still fixed."""
+    taps = shaders.bilinear_gauss_taps(4)
+    assert len(taps) == 5 and sum(w for _, w in taps) == pytest.approx(1.0)
+    texel = {}
+    for o, w in taps:  # what a bilinear tap gives each of its two texels
+        lo = int(np.floor(o))
+        texel[lo] = texel.get(lo, 0.0) + w * (1 - (o - lo))
+        texel[lo + 1] = texel.get(lo + 1, 0.0) + w * (o - lo)
+    for o, w in shaders.gauss_taps(4):
+        assert texel.get(o, 0.0) == pytest.approx(w)
+    r = refs("gauss")
+    full = ev("full", taps="bilinear")["output"]
+    assert cc.quality(full, r["full"])["psnr_db"] > 80
+    for form in ("luma", "packed", "butterfly"):
+        got = ev(form, taps="bilinear")["luma_out"]
+        assert np.allclose(got, r["luma"], rtol=0.01, atol=1e-4), form
+    raw = ev("butterfly", seams="none", taps="bilinear")["luma_out"]
+    assert not np.allclose(raw, r["luma"], rtol=0.01, atol=1e-4)
 
 
 def test_unpacking_reads_every_pixel_back():
@@ -232,7 +255,7 @@ def test_sweep_spec_tiny_run():
     assert set(doc["params"]["form"]) == set(chroma.FORMS) and len(doc["params"]["radius"]) > 1
     doc["technique"] = str(ROOT / "passes" / "chroma.py")  # by file: the registry is the installed one
     doc["machines"] = ["x360"]
-    doc["params"].update(form=["luma", "packed"], radius=[1, 2], width=[32], height=[16])
+    doc["params"].update(form=["luma", "butterfly"], radius=[1, 2], width=[32], height=[16], taps=["bilinear"])
     df = run_sweep(doc, workers=1)
     assert len(df) == 4 and (df["status"] == "ok").all()
     assert (df["total_ms"] > 0).all()
