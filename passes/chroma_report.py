@@ -46,14 +46,14 @@ def section(out: Path, data) -> list[str]:
            "post-process pass (bottleneck) and of the frame:", "",
            "| post | form | x360 pass | x360 frame | ps3 pass | ps3 frame |", "|---|---|---|---|---|---|"]
     machines = {m: load_machine(m) for m in ("x360", "ps3")}
-    for post in chroma.POSTS:
+    for post, taps in (("gauss", "point"), ("gauss", "bilinear"), ("radial", "point")):
         for form in chroma.FORMS:
-            p = chroma.Params(form=form, post=post, width=TABLE_SIZE[0], height=TABLE_SIZE[1])
+            p = chroma.Params(form=form, post=post, taps=taps, width=TABLE_SIZE[0], height=TABLE_SIZE[1])
             cells = []
             for m in machines.values():
                 f = chroma.run(p, m, data.rows[0].level if data.rows else "vector")
                 steps = chroma.metric_steps(f, "pass_ms")
                 top = max(steps, key=lambda s: s.total_clk).bottleneck if steps else "none"
                 cells += [f"{chroma.metric(f, 'pass_ms'):.4f} ({top})", f"{f.total_ms:.4f}"]
-            md.append(f"| {post} | {form} | " + " | ".join(cells) + " |")
+            md.append(f"| {post}{' bilinear' if taps == 'bilinear' else ''} | {form} | " + " | ".join(cells) + " |")
     return md + [""]

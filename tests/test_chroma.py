@@ -275,5 +275,5 @@ def test_report_section_reads_the_rows_runs_and_tabulates_every_form(tmp_path, m
     md = chroma_report.section(tmp_path, Data())
     text = "\n".join(md)
     assert "MiB" in text and "14 GiB/s" in text and "ratio 0.250" in text
-    assert sum(line.startswith("| gauss |") or line.startswith("| radial |") for line in md) == 8
+    assert sum(line.startswith(("| gauss |", "| gauss bilinear |", "| radial |")) for line in md) == 12
     assert (tmp_path / "chroma_luma_error.png").is_file()
