@@ -47,9 +47,6 @@ EXCEPTIONS = {  # row id -> why it is outside the tolerance (the one place these
         "the constant waterfall through a0 (each pixel walks the tile's lights from its own start, "
         "so a vector's lanes address all 8): relative perf 0.393 against 0.33 (+19%); held within "
         "25% before issue 15"),
-    "chroma.full_pass_fp16.x360.bandwidth_mb": NOT_SET_UP,
-    "chroma.full_pass_fp16.x360.total_ms": NOT_SET_UP,
-    "chroma.luma_only.x360.bandwidth_ratio": NOT_SET_UP,
     "bokeh.hex_vs_gauss.x360.bandwidth_ratio": NOT_SET_UP,
     "bokeh.hex_vs_gauss.x360.tap_ratio": NOT_SET_UP,
     # training rows, by their leave-one-out error
