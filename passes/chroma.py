@@ -58,6 +58,8 @@ from gpusim.units import rop
 from gpusim.units.coverage import Coverage
 from passes import chroma_color as cc
 from passes import chroma_shaders as shaders
+from passes.chroma_layouts import display, layout_luma, stored_view
+from passes.chroma_reference import chroma_radius, reference_images
 
 NAME = "chroma"
 FORMS = ("full", "luma", "packed", "butterfly")
@@ -151,7 +153,7 @@ def metric_steps(frame: FrameResult, metric_name: str):
     return [s for p in frame.passes if p.name == post or p.name == f"{post}_strip" for s in p.steps]
 
 
-# -- inputs and references ------------------------------------------------------------------------
+# -- input and references ------------------------------------------------------------------------
 
 @lru_cache(maxsize=4)
 def colour(scene: str, width: int, height: int) -> np.ndarray:
@@ -159,42 +161,6 @@ def colour(scene: str, width: int, height: int) -> np.ndarray:
     from passes.bokeh_scene import scene_hdr
 
     return scene_hdr(scene, width, height)[0]
-
-
-def gauss_f64(img: np.ndarray, radius: int) -> np.ndarray:
-    """Separable Gaussian of ``chroma_shaders.gauss_taps`` in float64, clamp border."""
-    a = np.asarray(img, np.float64)
-    taps = shaders.gauss_taps(radius)
-    for axis in (1, 0):
-        n = a.shape[axis]
-        out = np.zeros_like(a)
-        for off, w in taps:
-            out += w * np.take(a, np.clip(np.arange(n) + off, 0, n - 1), axis=axis)
-        a = out
-    return a
-
-
-def radial_f64(img: np.ndarray, radius: int, step: float = shaders.RADIAL_STEP) -> np.ndarray:
-    """Radial point-tap blur of ``chroma_shaders.radial`` in float64."""
-    a = np.asarray(img, np.float64)
-    h, w = a.shape[:2]
-    scales = shaders.radial_scales(radius, step)
-    x, y = np.arange(w) + 0.5, np.arange(h) + 0.5
-    out = np.zeros_like(a)
-    for f in scales:
-        xi = np.clip(np.floor(w / 2 + (x - w / 2) * f).astype(int), 0, w - 1)
-        yi = np.clip(np.floor(h / 2 + (y - h / 2) * f).astype(int), 0, h - 1)
-        out += a[yi][:, xi] / len(scales)
-    return out
-
-
-def post_f64(img: np.ndarray, post: str, radius: int, step: float = shaders.RADIAL_STEP) -> np.ndarray:
-    return gauss_f64(img, radius) if post == "gauss" else radial_f64(img, radius, step)
-
-
-def chroma_radius(radius: int) -> int:
-    """The chroma's radius at half resolution: half the luma's (at least 1)."""
-    return max(1, radius // 2)
 
 
 def references(p: Params) -> dict[str, np.ndarray]:
@@ -207,58 +173,6 @@ def references(p: Params) -> dict[str, np.ndarray]:
 @lru_cache(maxsize=2)
 def _references(scene: str, width: int, height: int, post: str, radius: int) -> dict[str, np.ndarray]:
     return reference_images(colour(scene, width, height), post, radius)
-
-
-def reference_images(frame: np.ndarray, post: str, radius: int) -> dict[str, np.ndarray]:
-    """``references`` of a given (H, W, >=3) colour frame."""
-    rgb = np.asarray(frame, np.float64)[..., :3]
-    height, width = rgb.shape[:2]
-    out = {"full": post_f64(rgb, post, radius)}
-    if width % 2 == 0 and height % 2 == 0:
-        y, c = cc.decompose_f64(rgb)
-        ly = post_f64(y[..., None], post, radius)[..., 0]
-        lc = post_f64(c, post, chroma_radius(radius), 2 * shaders.RADIAL_STEP)
-        out.update(luma=ly, subsampled=cc.recompose_f64(ly, lc))
-    return out
-
-
-# -- layouts --------------------------------------------------------------------------------------
-
-def packed_to_luma(t: np.ndarray) -> np.ndarray:
-    """(H, W/4, 4) packed texels -> (H, W) luma."""
-    h, tw, _ = t.shape
-    return t.reshape(h, tw * 4)
-
-
-def butterfly_to_luma(t: np.ndarray) -> np.ndarray:
-    """(H/2, W/2, 4) butterfly texels -> (H, W) luma."""
-    top = np.concatenate([t[..., 0], t[:, ::-1, 1]], axis=1)
-    bottom = np.concatenate([t[..., 2], t[:, ::-1, 3]], axis=1)[::-1]
-    return np.concatenate([top, bottom], axis=0)
-
-
-def layout_luma(form: str, t: np.ndarray) -> np.ndarray:
-    """The (H, W) luma a form's stored texels hold."""
-    if form == "luma":
-        return t[..., 0]
-    return packed_to_luma(t) if form == "packed" else butterfly_to_luma(t)
-
-
-def stored_view(form: str, t: np.ndarray) -> np.ndarray:
-    """A form's texture as stored, for a picture: R16F as it is; packed as its 4 channel planes
-    side by side; butterfly as its planes R G / B A (the mirrored quadrants)."""
-    if form == "luma":
-        return t[..., 0]
-    if form == "packed":
-        return np.concatenate([t[..., c] for c in range(4)], axis=1)
-    return np.concatenate([np.concatenate([t[..., 0], t[..., 1]], axis=1),
-                           np.concatenate([t[..., 2], t[..., 3]], axis=1)], axis=0)
-
-
-def display(x: np.ndarray) -> np.ndarray:
-    """An HDR value for a picture: Reinhard x / (1 + x) (negative values as 0)."""
-    x = np.maximum(np.asarray(x, np.float32), 0.0)
-    return x / (1.0 + x)
 
 
 # -- the passes -----------------------------------------------------------------------------------
