@@ -341,9 +341,9 @@ def _pair_cost(cp: ChromaPass):
     return costs
 
 
-def frame_graph(p: Params, machine: Machine | None = None) -> tuple[FrameGraph, dict, tuple]:
+def frame_graph(p: Params, machine: Machine | None = None) -> tuple[FrameGraph, dict]:
     """The frame: every pass reading the resources before it, the result asked for as a
-    texture (so on Xenos every pass's target is resolved for the next)."""
+    texture (so on Xenos every pass's target is resolved for the next); and the arrays."""
     arrays, passes = evaluate(p, True if machine is None else machine.early_z_per_pixel)
     graph = FrameGraph(NAME)
     for cp in passes:
@@ -355,7 +355,7 @@ def frame_graph(p: Params, machine: Machine | None = None) -> tuple[FrameGraph, 
             graph.gpu(cp.name, reads=cp.reads, writes=(cp.writes,), cost=_pair_cost(cp),
                       listing_runs={cp.name: cp.main.run, cp.strip.name: cp.strip.run})
     graph.output(passes[-1].writes)
-    return graph, arrays, passes
+    return graph, arrays
 
 
 def run_bytes(machine: Machine, level: str, run) -> tuple[int, int]:
@@ -396,7 +396,8 @@ def run(p: Params, machine: Machine, level: str, listener=None) -> FrameResult:
     """Cost the form's passes on ``machine`` at ``level``; the pictures come with the result, the
     bytes per pass in ``notes``."""
     check(p)
-    graph, arrays, passes = frame_graph(p, machine)
+    graph, arrays = frame_graph(p, machine)
+    passes = evaluate(p, machine.early_z_per_pixel)[1]
     frame = run_graph(graph, machine, level, asdict(p), images(p, arrays), listener)
     b = pass_bytes(frame, passes)
     post = post_pass(p)
