@@ -1,0 +1,359 @@
+"""The talk's separable bokeh depth of field (technique ``bokeh``, "Separable Bokeh Depth-of-Field").
+
+The frame: the scene's fp16 HDR colour (``passes.bokeh_scene``) and its D24 depth are inputs;
+``downsample`` writes the 640x360 A16B16G16R16F buffer with the colour premultiplied by the CoC
+and the CoC in alpha (``passes.bokeh_coc``, ``bokeh_shaders.downsample_coc``); the variant's
+passes blur it (``passes.bokeh_variants``: each a full-screen draw of its shader, MRTs included);
+``recover`` divides rgb by a into the 640x360 result, and ``bloom_downsample`` averages that into
+the 320x180 buffer the talk feeds bloom with. Every buffer is a resource of the frame graph, so
+on Xenos each pass's targets that a later pass samples are resolved out of EDRAM by the graph
+(hex_mrt4: MRT0, MRT1 and pass 2's target, the talk's "2 passes (3 resolves)"); RSX renders
+into GDDR3 and resolves nothing.
+
+The byte counters (``frame.notes["bokeh"]``), over the variant's blur passes only (the
+downsample, recovery and bloom passes are the same for every variant): each pass's texture
+bytes from memory as the texture unit counts them at the level (the distinct cache lines of its
+fetches, ``gpusim.cost.fetch``), its resolves' bytes into memory (Xenos, the resolve records),
+its ROP bytes into the render target (GDDR3 on RSX; EDRAM on Xenos, where they are internal and
+not memory traffic), and its taps (the trace's executed fetches times the pixels shaded).
+Rows: ``bokeh.hex_vs_gauss.x360.bandwidth_ratio`` (memory bytes read + written, hex_mrt4 over
+gauss) and ``bokeh.hex_vs_gauss.x360.tap_ratio``.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from functools import lru_cache
+
+import numpy as np
+
+from gpusim import cost
+from gpusim.cost import fetch
+from gpusim.draw import Draw, RenderTarget, run_draw
+from gpusim.errors import GpusimError
+from gpusim.execute import run_graph
+from gpusim.frame import FrameResult
+from gpusim.graph import TEXTURE, FrameGraph
+from gpusim.machines import Machine
+from gpusim.params import check_params
+from gpusim.pipeline import EvaluatedPass
+from gpusim.render_state import RenderState
+from gpusim.rows import Row
+from gpusim.shader.formats import D24_MAX, get_format
+from gpusim.shader.ir import TextureBinding
+from gpusim.units import rop
+from gpusim.units.coverage import Coverage
+from passes import bokeh_shaders as shaders
+from passes import bokeh_variants as variants
+from passes.bokeh_coc import Lens
+from passes.bokeh_variants import COC_COLOUR, BlurPass
+
+NAME = "bokeh"
+MAX_EDGE_PX = 4096
+REPORT_SECTION = "passes.bokeh_report:section"  # its section of the reproduction report
+F16, D24S8 = get_format("A16B16G16R16F"), get_format("D24S8")
+SCENE_COLOUR, SCENE_DEPTH = "scene_colour", "scene_depth"
+RESULT, BLOOM_INPUT = "bokeh_result", "bloom_input"
+BORDERS = shaders.BORDERS
+
+
+@dataclass(frozen=True)
+class Params:
+    variant: str = field(default="hex_mrt4", metadata={
+        "doc": "the blur (passes.bokeh_variants.VARIANTS): gauss, box, skewed_box, hex7, "
+        "hex_mrt5, hex_mrt4, and any a module registers"})
+    taps: int = field(default=17, metadata={"min": 3, "max": 63, "doc": "taps of a full "
+                      "centred blur (odd, 2r + 1); the hexagonal forms' rays have r = taps // 2"})
+    width: int = field(default=1280, metadata={"min": 2, "max": MAX_EDGE_PX,
+                       "doc": "source colour width, px (the blur buffers are half)"})
+    height: int = field(default=720, metadata={"min": 2, "max": MAX_EDGE_PX,
+                        "doc": "source colour height, px (the blur buffers are half)"})
+    scene: str = field(default="night_street", metadata={"doc": "built-in scene name or a scene TOML file"})
+    f_stop: float = field(default=1.4, metadata={"doc": "the lens's F-stop (> 0)"})
+    focus_m: float = field(default=2.5, metadata={"doc": "focal plane distance, m"})
+    max_coc_px: float = field(default=16.0, metadata={"doc": "the CoC clamp, px of the blur buffer (> 0)"})
+    min_coc_px: float = field(default=0.05, metadata={"doc": "the CoC floor, px (> 0), so rgb / a recovers colour"})
+    sensor_height_mm: float = field(default=24.0, metadata={"doc": "sensor height, mm (full frame: 24)"})
+    border: str = field(default="zero", metadata={"choices": BORDERS,
+                        "doc": "off-screen taps: zero (border colour, by hand) or clamp"})
+    half_sample: bool = field(default=True, metadata={"doc": "rays start half a sample out "
+                              "(against the rhombi's double brightening)"})
+
+
+ROWS: list[Row] = [
+    Row("bokeh.hex_vs_gauss.x360.bandwidth_ratio", {"variant": "hex_mrt4"}, "x360",
+        "bandwidth_bytes", against={"variant": "gauss"}),
+    Row("bokeh.hex_vs_gauss.x360.tap_ratio", {"variant": "hex_mrt4"}, "x360", "taps",
+        against={"variant": "gauss"}),
+]
+
+
+def check(p: Params) -> None:
+    """One line for a parameter out of range: metadata (``check_params``), the variant and taps
+    (``bokeh_variants.passes_of``), the lens (``Lens``), the CoC floor."""
+    check_params(p)
+    variants.passes_of(p)
+    if not 0.0 < p.min_coc_px <= p.max_coc_px:
+        raise GpusimError(f"bokeh: min_coc_px = {p.min_coc_px!r} must be > 0 and <= max_coc_px")
+    lens(p)
+
+
+def lens(p: Params) -> Lens:
+    """The thin lens of ``p`` on the scene's camera, the CoC in pixels of the blur buffer."""
+    from gpusim.scene.format import load_scene
+
+    cam = load_scene(p.scene).camera
+    if not p.sensor_height_mm > 0.0:
+        raise GpusimError(f"bokeh lens: sensor_height_mm = {p.sensor_height_mm!r} is out of range (> 0)")
+    return Lens.of_camera(cam, f_stop=p.f_stop, focal_plane_m=p.focus_m,
+                          sensor_height_m=p.sensor_height_mm * 1e-3,
+                          buffer_height_px=variants.blur_size(p)[1], max_coc_px=p.max_coc_px)
+
+
+# -- evaluation -------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Evaluation:
+    """The frame's evaluated passes in order (downsample, the variant's, recover, bloom), what
+    each reads (shader texture -> resource), every resource's stored texels, the blur passes'
+    names and the variant's result."""
+
+    passes: tuple[EvaluatedPass, ...]
+    reads: dict[str, tuple[str, ...]]
+    buffers: dict[str, np.ndarray]
+    blur_names: tuple[str, ...]
+    result: str
+
+
+def _draw(name, shader, params, textures: dict[str, tuple[str, np.ndarray, object]], targets,
+          state: RenderState | None, alu_fp16: bool, early_z: bool):
+    """A full-screen draw of ``shader`` over its first target; ``textures``: shader name ->
+    (resource, texels, format)."""
+    binds = {k: TextureBinding(k, fmt, v.shape[1], v.shape[0]) for k, (_, v, fmt) in textures.items()}
+    texels = {k: v.astype(np.float32) for k, (_, v, _) in textures.items()}
+    w, h = targets[0].width, targets[0].height
+    draw = Draw(name, shader, dict(params), binds, texels, list(targets), Coverage(w, h),
+                state=state or RenderState())
+    return EvaluatedPass(name, run_draw(draw, alu_fp16=alu_fp16, early_z=early_z))
+
+
+def _source(p: Params) -> tuple[np.ndarray, np.ndarray]:
+    """(fp16 colour (H, W, 4), raw depth z = code / (2**24 - 1) as (H, W, 1) float32)."""
+    from passes.bokeh_scene import scene_hdr
+
+    colour, gb = scene_hdr(p.scene, p.width, p.height)
+    z = (gb.depth_d24.astype(np.float64) / D24_MAX).astype(np.float32)[..., None]
+    return colour, z
+
+
+@lru_cache(maxsize=8)
+def evaluate(p: Params, alu_fp16: bool = False, early_z: bool = False) -> Evaluation:
+    """Every pass of ``p``'s frame evaluated (``alu_fp16``, ``early_z``: the machine's, see
+    ``gpusim.draw.run_draw``)."""
+    check(p)
+    colour, z = _source(p)
+    bw, bh = variants.blur_size(p)
+    s, b = lens(p).coc_scale_bias_px()
+    buffers = {SCENE_COLOUR: colour, SCENE_DEPTH: z}
+    formats = {SCENE_COLOUR: F16, SCENE_DEPTH: D24S8}
+    done, reads, blur_names = [], {}, []
+
+    def add(name, shader, params, binds: dict[str, str], targets, state=None):
+        tex = {k: (r, buffers[r], formats[r]) for k, r in binds.items()}
+        ep = _draw(name, shader, params, tex, targets, state, alu_fp16, early_z)
+        for i, rt in enumerate(targets):
+            buffers[rt.name], formats[rt.name] = ep.run.outputs[i][: rt.height, : rt.width], rt.format
+        done.append(ep)
+        reads[name] = tuple(binds.values())
+        return ep
+
+    add("downsample", shaders.downsample_coc,
+        {"coc_scale_px": s, "coc_bias_px": b, "max_coc_px": p.max_coc_px, "min_coc_px": p.min_coc_px},
+        {"colour": SCENE_COLOUR, "depth": SCENE_DEPTH}, [RenderTarget(COC_COLOUR, F16, bw, bh)])
+    blur = variants.passes_of(p)
+    for bp in blur:
+        targets = [RenderTarget(t.name, get_format(t.format), t.width, t.height) for t in bp.targets]
+        add(bp.name, bp.shader, bp.params, bp.bindings, targets, bp.state)
+        blur_names.append(bp.name)
+    result = blur[-1].targets[0].name
+    add("recover", shaders.recover, {}, {"src": result}, [RenderTarget(RESULT, F16, bw, bh)])
+    add("bloom_downsample", bloom_downsample, {}, {"src": RESULT},
+        [RenderTarget(BLOOM_INPUT, F16, max(1, bw // 2), max(1, bh // 2))])
+    return Evaluation(tuple(done), reads, buffers, tuple(blur_names), result)
+
+
+def bloom_downsample(sh):
+    """The 320x180 bloom input: one bilinear tap at the corner of each 2x2 block (a 2x2 box)."""
+    sh.export(0, sh.tfetch("src", sh.interp("uv", 2), filter="bilinear"))
+
+
+def holds_fp16(ev: Evaluation) -> bool:
+    """Whether a shader of the frame holds values at fp16 (an op writes an ``h`` register)."""
+    return any(op.half for ep in ev.passes for op in ep.run.trace.ops)
+
+
+def evaluate_for(p: Params, machine: Machine | None) -> Evaluation:
+    """``evaluate`` with ``machine``'s early Z and, where it has fp16 ALUs and a shader holds
+    fp16 values, its fp16 rounding (otherwise one evaluation serves both machines)."""
+    early = bool(machine.early_z_per_pixel) if machine is not None else False
+    ev = evaluate(p, False, early)
+    if machine is not None and machine.has_fp16_alu and holds_fp16(ev):
+        ev = evaluate(p, True, early)
+    return ev
+
+
+# -- the frame --------------------------------------------------------------------------------------
+
+def frame_graph(p: Params, machine: Machine | None = None) -> tuple[FrameGraph, Evaluation]:
+    """Every pass and buffer declared: the scene colour and depth are inputs, the 640x360 result
+    and the 320x180 bloom input the frame's outputs (textures). What a later pass samples is a
+    texture: on an EDRAM machine the graph resolves it after the pass that wrote it."""
+    ev = evaluate_for(p, machine)
+    graph = FrameGraph(NAME)
+    graph.resource(SCENE_COLOUR, TEXTURE, F16, p.width, p.height)
+    graph.resource(SCENE_DEPTH, TEXTURE, D24S8, p.width, p.height)
+    for ep in ev.passes:
+        graph.gpu(ep.name, ep, reads=ev.reads[ep.name])
+    graph.output(RESULT, BLOOM_INPUT)
+    return graph, ev
+
+
+def resolves_of(p: Params, names=None) -> dict[str, tuple[str, ...]]:
+    """Pass -> the targets the graph resolves after it on an EDRAM machine (the blur passes'
+    by default)."""
+    graph, ev = frame_graph(p)
+    got = graph.derive(edram=True).resolves
+    names = ev.blur_names if names is None else names
+    return {n: tuple(r.name for r in got.get(n, ())) for n in names}
+
+
+def tonemap(rgb: np.ndarray) -> np.ndarray:
+    """Linear HDR -> [0, 1] display: Reinhard ``x / (1 + x)``, then gamma 1/2.2 (pictures only)."""
+    x = np.maximum(np.nan_to_num(np.asarray(rgb, np.float64)[..., :3]), 0.0)
+    return (x / (1.0 + x)) ** (1.0 / 2.2)
+
+
+def images(p: Params, ev: Evaluation) -> dict[str, np.ndarray]:
+    """The pictures of ``gpusim run bokeh --out``: the input (tonemapped), the CoC (fraction of
+    ``max_coc_px``), the result and the bloom input (tonemapped), and the variant's kernel."""
+    return {"input": tonemap(ev.buffers[SCENE_COLOUR]),
+            "coc": ev.buffers[COC_COLOUR][..., 3].astype(np.float32),
+            "result": tonemap(ev.buffers[RESULT]), "bloom_input": tonemap(ev.buffers[BLOOM_INPUT]),
+            **kernel_images(p)}
+
+
+@lru_cache(maxsize=16)
+def kernel_images(p: Params) -> dict[str, np.ndarray]:
+    """The variant's impulse response: its passes on one bright texel in the middle of an
+    otherwise black square (border zero, so the square is the whole kernel), scaled to its
+    maximum (a gather along +e spreads a texel along -e: this is the shape a highlight takes).
+    The 7-pass hexagon also gives each rhombus (``kernel_rhombus{i}``)."""
+    n = 4 * p.taps + 1
+    img = np.zeros((n, n, 4), np.float32)
+    img[n // 2, n // 2] = 1.0
+    buffers = {COC_COLOUR: img}
+    out = {}
+    for bp in variants.passes_of(p):
+        tex = {k: (r, buffers[r], F16) for k, r in bp.bindings.items()}
+        targets = [RenderTarget(t.name, get_format(t.format), n, n) for t in bp.targets]
+        ep = _draw(bp.name, bp.shader, bp.params, tex, targets, bp.state, False, False)
+        for i, t in enumerate(targets):
+            buffers[t.name] = ep.run.outputs[i]
+        if bp.name.startswith("hex7_r") and bp.name[-1].isdigit() and "_" not in bp.name[6:]:
+            out[f"kernel_rhombus{bp.name[-1]}"] = _unit(buffers[bp.targets[0].name])
+    out["kernel"] = _unit(buffers[bp.targets[0].name])
+    return out
+
+
+def _unit(x: np.ndarray) -> np.ndarray:
+    g = np.nan_to_num(x[..., 0].astype(np.float64))
+    return (g / g.max() if g.max() > 0 else g).astype(np.float32)
+
+
+def run(p: Params, machine: Machine, level: str, listener=None) -> FrameResult:
+    """Cost the frame on ``machine`` at ``level``; the byte counters in ``notes["bokeh"]``."""
+    check(p)
+    graph, ev = frame_graph(p, machine)
+    frame = run_graph(graph, machine, level, asdict(p), images(p, ev), listener)
+    frame.notes["bokeh"] = counters(frame, ev, machine, level)
+    frame.notes["bokeh"]["edram"] = edram_footprint(ev, machine)
+    return frame
+
+
+# -- counters ---------------------------------------------------------------------------------------
+
+def texture_memory_bytes(machine: Machine, run, level: str) -> int:
+    """A draw's texture bytes from memory as ``level`` counts them: the distinct cache lines of
+    its fetches' coordinates (scheduled levels, ``fetch.fetch_memory_bytes``) or the region its
+    fetches sample (``fetch.bound_sampled_bytes``, the raw-count level)."""
+    plan = cost.level_plan(machine, level)
+    if not plan.scheduled:
+        return fetch.bound_sampled_bytes(run)
+    prog = cost.program(run, machine)
+    lanes = int(machine["vector_px"]) if machine.has_edram else 4
+    costs = fetch.fetch_costs(machine, run, prog.fetch_ops, plan.fetch_lines, lanes)
+    return fetch.fetch_memory_bytes(machine, run, costs)
+
+
+def counters(frame: FrameResult, ev: Evaluation, machine: Machine, level: str) -> dict:
+    """The blur passes' byte and tap counters (see the module), per pass and summed."""
+    by_pass = {pc.name: pc for pc in frame.passes}
+    per = {}
+    for ep in ev.passes:
+        if ep.name not in ev.blur_names or ep.name not in by_pass:
+            continue
+        r = ep.run
+        tex = texture_memory_bytes(machine, r, level)
+        rop_b = int(sum(rop.target_bytes(rop.rop_work(r)).values()))
+        res = [s for s in by_pass[ep.name].steps if s.kind == "resolve"]
+        res_mem = int(sum(s.counts.get("memory_bytes", 0) for s in res))
+        written = res_mem if machine.has_edram else rop_b
+        per[ep.name] = {"taps": len(r.trace.executed_fetches()) * r.draw.coverage.pixels,
+                        "texture_read_bytes": int(tex), "rop_bytes": rop_b,
+                        "resolves": len(res), "resolve_memory_bytes": res_mem,
+                        "memory_bytes": int(tex) + written}
+    keys = ("taps", "texture_read_bytes", "rop_bytes", "resolves", "resolve_memory_bytes", "memory_bytes")
+    total = {k: sum(v[k] for v in per.values()) for k in keys}
+    return {"blur": total, "blur_passes": per, "buffer_bytes": int(np.prod(variants.blur_size(
+        _params_of(frame))) * F16.bytes_per_texel)}
+
+
+def _params_of(frame: FrameResult) -> Params:
+    return Params(**frame.params)
+
+
+def edram_footprint(ev: Evaluation, machine: Machine) -> dict:
+    """Per blur pass: EDRAM tiles its targets take (``rop.edram_tiles``) against the machine's
+    ``edram_tiles`` (10 MiB on Xenos), and whether they fit (else predicated tiling bands)."""
+    if not machine.has_edram:
+        return {}
+    tw, th, have = int(machine["edram_tile_w_px"]), int(machine["edram_tile_h_px"]), int(machine["edram_tiles"])
+    out = {}
+    for ep in ev.passes:
+        t = ep.run.draw.targets
+        need = rop.edram_tiles(t[0].width, t[0].height, [x.format for x in t], tw, th)
+        out[ep.name] = {"targets": len(t), "tiles": need, "edram_tiles": have, "fits": need <= have,
+                        "bands": rop.predicated_tiles(t[0].width, t[0].height, [x.format for x in t],
+                                                      tw, th, have)}
+    return out
+
+
+def metric(frame: FrameResult, name: str) -> float:
+    """``bandwidth_bytes``: the blur passes' memory bytes read + written; ``taps``: their taps;
+    ``blur_ms``: their ms; anything else the frame's total ms."""
+    note = frame.notes.get("bokeh", {}).get("blur", {})
+    if name == "bandwidth_bytes":
+        return float(note["memory_bytes"])
+    if name == "taps":
+        return float(note["taps"])
+    if name == "blur_ms":
+        names = set(frame.notes["bokeh"]["blur_passes"])
+        return frame.machine.clk_to_ms(sum(pc.total_clk for pc in frame.passes if pc.name in names))
+    return frame.total_ms
+
+
+def metric_steps(frame: FrameResult, name: str) -> list:
+    """The blur passes' steps for the blur metrics, else every step."""
+    if name in ("bandwidth_bytes", "taps", "blur_ms"):
+        names = set(frame.notes.get("bokeh", {}).get("blur_passes", {}))
+        return [s for pc in frame.passes if pc.name in names for s in pc.steps]
+    return frame.steps
