@@ -50,8 +50,6 @@ EXCEPTIONS = {  # row id -> why it is outside the tolerance (the one place these
     "chroma.full_pass_fp16.x360.bandwidth_mb": NOT_SET_UP,
     "chroma.full_pass_fp16.x360.total_ms": NOT_SET_UP,
     "chroma.luma_only.x360.bandwidth_ratio": NOT_SET_UP,
-    "bokeh.hex_vs_gauss.x360.bandwidth_ratio": NOT_SET_UP,
-    "bokeh.hex_vs_gauss.x360.tap_ratio": NOT_SET_UP,
     # training rows, by their leave-one-out error
     "ssao_blur.gauss9_point.ps3.total_ms": (
         "the only row ps3 fragment_issue_efficiency is fitted on: left out, the constant has no "

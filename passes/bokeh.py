@@ -233,10 +233,10 @@ def tonemap(rgb: np.ndarray) -> np.ndarray:
 
 
 def images(p: Params, ev: Evaluation) -> dict[str, np.ndarray]:
-    """The pictures of ``gpusim run bokeh --out``: the input (tonemapped), the CoC (fraction of
-    ``max_coc_px``), the result and the bloom input (tonemapped), and the variant's kernel."""
-    return {"input": tonemap(ev.buffers[SCENE_COLOUR]),
-            "coc": ev.buffers[COC_COLOUR][..., 3].astype(np.float32),
+    """The pictures of ``gpusim run bokeh --out``: the input (tonemapped), the CoC (scaled to
+    the frame's largest), the result and the bloom input (tonemapped), and the variant's kernel."""
+    coc = np.nan_to_num(ev.buffers[COC_COLOUR][..., 3].astype(np.float32))
+    return {"input": tonemap(ev.buffers[SCENE_COLOUR]), "coc": coc / max(float(coc.max()), 1e-30),
             "result": tonemap(ev.buffers[RESULT]), "bloom_input": tonemap(ev.buffers[BLOOM_INPUT]),
             **kernel_images(p)}
 
@@ -264,9 +264,15 @@ def kernel_images(p: Params) -> dict[str, np.ndarray]:
     return out
 
 
+KERNEL_ZOOM = 4
+"""Each kernel texel drawn as ``KERNEL_ZOOM`` x ``KERNEL_ZOOM`` pixels (nearest) in its picture."""
+
+
 def _unit(x: np.ndarray) -> np.ndarray:
+    """A kernel's red channel scaled to its maximum, enlarged ``KERNEL_ZOOM`` times."""
     g = np.nan_to_num(x[..., 0].astype(np.float64))
-    return (g / g.max() if g.max() > 0 else g).astype(np.float32)
+    g = g / g.max() if g.max() > 0 else g
+    return np.kron(g, np.ones((KERNEL_ZOOM, KERNEL_ZOOM))).astype(np.float32)
 
 
 def run(p: Params, machine: Machine, level: str, listener=None) -> FrameResult:

@@ -301,7 +301,7 @@ def test_reproduce_json_ids_are_the_contract(runs):
     if not SHARED_ROWS.is_file():
         pytest.skip(f"no contract file at {SHARED_ROWS}")
     implemented = ("ssao_blur.", "ao_total.", "ssao_vs_hbao.", "bilateral_upsample.",
-                   "tiled_lighting.", "waterfall.", "depth_reload.", "msaa_resolve.")
+                   "tiled_lighting.", "waterfall.", "depth_reload.", "msaa_resolve.", "bokeh.")
     with open(SHARED_ROWS, "rb") as fh:
         contract = [r["id"] for r in tomllib.load(fh)["row"]]
     rows = json.loads(ok(runs["reproduce"]).stdout)
