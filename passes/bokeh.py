@@ -151,6 +151,16 @@ def evaluate(p: Params, alu_fp16: bool = False, early_z: bool = False) -> Evalua
     ``gpusim.draw.run_draw``)."""
     check(p)
     colour, z = _source(p)
+    return evaluate_frame(p, colour, z, alu_fp16, early_z)
+
+
+def evaluate_frame(p: Params, colour: np.ndarray, z: np.ndarray, alu_fp16: bool = False,
+                   early_z: bool = False) -> Evaluation:
+    """``evaluate`` of a given source: fp16 ``colour`` (H, W, 4) and raw depth ``z`` (H, W, 1)
+    at ``p``'s size (not cached: tests of extreme inputs)."""
+    if colour.shape[:2] != (p.height, p.width) or z.shape[:2] != (p.height, p.width):
+        raise GpusimError(f"bokeh: source of {colour.shape[:2]} / {z.shape[:2]} px, "
+                          f"the parameters say {(p.height, p.width)}")
     bw, bh = variants.blur_size(p)
     s, b = lens(p).coc_scale_bias_px()
     buffers = {SCENE_COLOUR: colour, SCENE_DEPTH: z}
