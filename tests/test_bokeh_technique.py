@@ -174,3 +174,24 @@ def test_run_by_file_writes_the_images(tmp_path, capsys):
     assert {"bokeh_input.png", "bokeh_coc.png", "bokeh_result.png", "bokeh_bloom_input.png",
             "bokeh_kernel.png", "bokeh_kernel_rhombus0.png"} <= names
     assert "hex7_combine" in capsys.readouterr().out
+
+
+class _Data:
+    """The report's records as the section reads them: this module's cached frames."""
+
+    def find(self, tech, mname, params):
+        return frame(params["variant"], mname)
+
+    def row(self, rid):
+        return None
+
+
+def test_report_section_lists_every_variant_on_both_machines(tmp_path):
+    from passes import bokeh_report
+
+    md = "\n".join(bokeh_report.section(tmp_path, _Data()))
+    for v in BUILT:
+        assert f"### `{v}`" in md and (tmp_path / f"bokeh_{v}_kernel.png").is_file()
+    assert md.count("x360: ") == md.count("ps3: ") == len(bv.VARIANTS)
+    assert "2 fp16 MRTs take 48 of 2048 EDRAM tiles" in md
+    assert (tmp_path / "bokeh_hex7_kernel_rhombus2.png").is_file()
