@@ -338,16 +338,19 @@ def _params_of(frame: FrameResult) -> Params:
 
 
 def edram_footprint(ev: Evaluation, machine: Machine) -> dict:
-    """Per blur pass: EDRAM tiles its targets take (``rop.edram_tiles``) against the machine's
-    ``edram_tiles`` (10 MiB on Xenos), and whether they fit (else predicated tiling bands)."""
+    """Per pass: EDRAM tiles (and bytes) its targets take (``rop.edram_tiles``: a 64bpp target
+    two tiles per 80x16 pixels) against the machine's ``edram_tiles`` (2048 x 5120 B = 10 MiB on
+    Xenos), whether they fit, and the predicated-tiling bands when they do not."""
     if not machine.has_edram:
         return {}
     tw, th, have = int(machine["edram_tile_w_px"]), int(machine["edram_tile_h_px"]), int(machine["edram_tiles"])
+    tile_b = tw * th * 4  # a tile holds tw x th samples at 32 bits (x360.toml edram_tiles)
     out = {}
     for ep in ev.passes:
         t = ep.run.draw.targets
         need = rop.edram_tiles(t[0].width, t[0].height, [x.format for x in t], tw, th)
         out[ep.name] = {"targets": len(t), "tiles": need, "edram_tiles": have, "fits": need <= have,
+                        "bytes": need * tile_b, "edram_bytes": have * tile_b,
                         "bands": rop.predicated_tiles(t[0].width, t[0].height, [x.format for x in t],
                                                       tw, th, have)}
     return out

@@ -39,7 +39,7 @@ def _edram(frame) -> list[str]:
     for name, e in frame.notes["bokeh"]["edram"].items():
         if e["targets"] > 1:
             lines.append(f"- `{name}`: {e['targets']} fp16 MRTs take {e['tiles']} of {e['edram_tiles']} "
-                         f"EDRAM tiles ({e['tiles'] * 5120 / 2**20:.2f} MiB of 10 MiB): "
+                         f"EDRAM tiles ({e['bytes'] / 2**20:.2f} MiB of {e['edram_bytes'] / 2**20:g} MiB): "
                          + ("fits, no predicated tiling" if e["fits"] else f"{e['bands']} bands"))
     return lines
 

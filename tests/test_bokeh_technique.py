@@ -160,7 +160,8 @@ def test_hdr_near_the_fp16_maximum_is_finite(variant):
 def test_edram_footprint_of_the_mrts():
     """A 160x90 fp16 x 2 MRT: 2 x 64bpp x 2 x 6 tiles of 2048: fits."""
     e = frame("hex_mrt4", "x360").notes["bokeh"]["edram"]["hex_mrt4_pass1"]
-    assert e == {"targets": 2, "tiles": 2 * 2 * 2 * 6, "edram_tiles": 2048, "fits": True, "bands": 1}
+    assert e == {"targets": 2, "tiles": 2 * 2 * 2 * 6, "edram_tiles": 2048, "fits": True, "bands": 1,
+                 "bytes": 48 * 5120, "edram_bytes": 10 * 2**20}
     assert frame("hex_mrt4", "ps3").notes["bokeh"]["edram"] == {}
 
 
