@@ -27,7 +27,9 @@ from functools import lru_cache
 import numpy as np
 
 from gpusim import cost
+from gpusim.budget import MemoryEstimate, frame_estimate
 from gpusim.cost import fetch
+from gpusim.cost import rsx as rsx_cost
 from gpusim.draw import Draw, RenderTarget, run_draw
 from gpusim.errors import GpusimError
 from gpusim.execute import run_graph
@@ -76,7 +78,8 @@ class Params:
     border: str = field(default="zero", metadata={"choices": BORDERS,
                         "doc": "off-screen taps: zero (border colour, by hand) or clamp"})
     half_sample: bool = field(default=True, metadata={"doc": "rays start half a sample out "
-                              "(against the rhombi's double brightening)"})
+                              "(against the rhombi's double brightening)",
+                              "only_with": {"variant": ("skewed_box", "hex7", "hex_mrt5", "hex_mrt4")}})
 
 
 ROWS: list[Row] = [
@@ -85,6 +88,17 @@ ROWS: list[Row] = [
     Row("bokeh.hex_vs_gauss.x360.tap_ratio", {"variant": "hex_mrt4"}, "x360", "taps",
         against={"variant": "gauss"}),
 ]
+
+
+PEAK_PER_PX_BYTES = 400
+"""Resident bytes per source pixel of a run (the scene's G-buffer and colour, every pass's
+buffers, fetch coordinates and cache lines): hex7, the largest, measured at 720p and 360p
+(500 and 256 MB peak: ~360 bytes a pixel), rounded up."""
+
+
+def peak_bytes(p: Params) -> MemoryEstimate:
+    """The run's peak memory from its source size (``gpusim.budget``)."""
+    return frame_estimate(p.width, p.height, PEAK_PER_PX_BYTES)
 
 
 def check(p: Params) -> None:
@@ -305,7 +319,7 @@ def texture_memory_bytes(machine: Machine, run, level: str) -> int:
     if not plan.scheduled:
         return fetch.bound_sampled_bytes(run)
     prog = cost.program(run, machine)
-    lanes = int(machine["vector_px"]) if machine.has_edram else 4
+    lanes = int(machine["vector_px"]) if machine.gpu == "xenos" else rsx_cost.LINE_LANES
     costs = fetch.fetch_costs(machine, run, prog.fetch_ops, plan.fetch_lines, lanes)
     return fetch.fetch_memory_bytes(machine, run, costs)
 
