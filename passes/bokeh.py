@@ -18,6 +18,18 @@ its ROP bytes into the render target (GDDR3 on RSX; EDRAM on Xenos, where they a
 not memory traffic), and its taps (the trace's executed fetches times the pixels shaded).
 Rows: ``bokeh.hex_vs_gauss.x360.bandwidth_ratio`` (memory bytes read + written, hex_mrt4 over
 gauss) and ``bokeh.hex_vs_gauss.x360.tap_ratio``.
+
+What the talk counts for its "Total of 50% more": whole buffers moved, the Gaussian reading 1 and
+writing 1 in each of its 2 passes (4), the hexagon reading 1 and writing 2 (MRT0, MRT1) in pass 1
+and reading 2 and writing 1 in pass 2 (6): 6 / 4 = 1.5. What the model counts on Xenos: the
+texture unit's compulsory bytes (each sampled buffer's distinct cache lines once per draw: the
+cache is taken to hold a draw's working set, so the 5-blur form's pass 2, which samples MRT0 for
+two blurs, reads it once, and hex_mrt5 moves what hex_mrt4 does) plus the resolves' bytes into
+memory (each rounded up to the resolve rectangle); the ROP's writes stay inside EDRAM. At the
+default 640x360 buffers the two counts agree exactly (1.5); RSX, writing its targets to GDDR3,
+gives 1.5 as well. The tap ratio is the traces' executed fetches times the pixels: rays of
+r = taps // 2 taps (8 at taps = 17) against the Gaussian's 2r + 1, 4r / (2 (2r + 1)) = 16/17: an
+odd centred count has no exact half, so the talk's "same #taps" is 0.94 here.
 """
 from __future__ import annotations
 
@@ -139,14 +151,14 @@ class Evaluation:
 
 
 def _draw(name, shader, params, textures: dict[str, tuple[str, np.ndarray, object]], targets,
-          state: RenderState | None, alu_fp16: bool, early_z: bool):
+          state: RenderState | None, alu_fp16: bool, early_z: bool, draw_args: dict | None = None):
     """A full-screen draw of ``shader`` over its first target; ``textures``: shader name ->
-    (resource, texels, format)."""
+    (resource, texels, format); ``draw_args``: further ``Draw`` keyword arguments."""
     binds = {k: TextureBinding(k, fmt, v.shape[1], v.shape[0]) for k, (_, v, fmt) in textures.items()}
     texels = {k: v.astype(np.float32) for k, (_, v, _) in textures.items()}
     w, h = targets[0].width, targets[0].height
     draw = Draw(name, shader, dict(params), binds, texels, list(targets), Coverage(w, h),
-                state=state or RenderState())
+                state=state or RenderState(), **(draw_args or {}))
     return EvaluatedPass(name, run_draw(draw, alu_fp16=alu_fp16, early_z=early_z))
 
 
@@ -181,9 +193,10 @@ def evaluate_frame(p: Params, colour: np.ndarray, z: np.ndarray, alu_fp16: bool 
     formats = {SCENE_COLOUR: F16, SCENE_DEPTH: D24S8}
     done, reads, blur_names = [], {}, []
 
-    def add(name, shader, params, binds: dict[str, str], targets, state=None):
+    def add(name, shader, params, binds: dict[str, str], targets, state=None, draw_args=()):
         tex = {k: (r, buffers[r], formats[r]) for k, r in binds.items()}
-        ep = _draw(name, shader, params, tex, targets, state, alu_fp16, early_z)
+        extra = {k: (v(buffers) if callable(v) else v) for k, v in draw_args}
+        ep = _draw(name, shader, params, tex, targets, state, alu_fp16, early_z, extra)
         for i, rt in enumerate(targets):
             buffers[rt.name], formats[rt.name] = ep.run.outputs[i][: rt.height, : rt.width], rt.format
         done.append(ep)
@@ -196,7 +209,7 @@ def evaluate_frame(p: Params, colour: np.ndarray, z: np.ndarray, alu_fp16: bool 
     blur = variants.passes_of(p)
     for bp in blur:
         targets = [RenderTarget(t.name, get_format(t.format), t.width, t.height) for t in bp.targets]
-        add(bp.name, bp.shader, bp.params, bp.bindings, targets, bp.state)
+        add(bp.name, bp.shader, bp.params, bp.bindings, targets, bp.state, bp.draw_args)
         blur_names.append(bp.name)
     result = blur[-1].targets[0].name
     add("recover", shaders.recover, {}, {"src": result}, [RenderTarget(RESULT, F16, bw, bh)])
@@ -279,7 +292,7 @@ def kernel_images(p: Params) -> dict[str, np.ndarray]:
     for bp in variants.passes_of(p):
         tex = {k: (r, buffers[r], F16) for k, r in bp.bindings.items()}
         targets = [RenderTarget(t.name, get_format(t.format), n, n) for t in bp.targets]
-        ep = _draw(bp.name, bp.shader, bp.params, tex, targets, bp.state, False, False)
+        ep = _draw(bp.name, bp.shader, bp.params, tex, targets, None, False, False)  # no test: the shape
         for i, t in enumerate(targets):
             buffers[t.name] = ep.run.outputs[i]
         if bp.name.startswith("hex7_r") and bp.name[-1].isdigit() and "_" not in bp.name[6:]:

@@ -51,7 +51,10 @@ class BlurTarget:
 class BlurPass:
     """One full-screen pass of a blur: ``shader(sh, **kwargs)``; ``reads`` pairs each texture
     name the shader fetches with the resource bound to it; ``targets`` are its render targets in
-    MRT order; ``state`` its render state (None: the default, no test)."""
+    MRT order; ``state`` its render state (None: the default, no test); ``draw_args`` further
+    keyword arguments of its ``gpusim.draw.Draw`` (``quad_depth``, ``depth_stencil``, ``hiz``,
+    ...), a callable value called with the frame's buffers (resource name -> texels) when the
+    pass is evaluated (a depth buffer an earlier pass wrote)."""
 
     name: str
     shader: Callable
@@ -59,6 +62,7 @@ class BlurPass:
     reads: tuple[tuple[str, str], ...]
     targets: tuple[BlurTarget, ...]
     state: RenderState | None = None
+    draw_args: tuple[tuple[str, object], ...] = ()
 
     @property
     def params(self) -> dict:
@@ -70,10 +74,11 @@ class BlurPass:
         return dict(self.reads)
 
 
-def blur_pass(name: str, shader: Callable, reads: dict[str, str], targets, state=None,
-              **kwargs) -> BlurPass:
+def blur_pass(name: str, shader: Callable, reads: dict[str, str], targets, state=None, *,
+              draw_args: dict | None = None, **kwargs) -> BlurPass:
     """A ``BlurPass`` from keyword arguments (the shader's parameters)."""
-    return BlurPass(name, shader, tuple(kwargs.items()), tuple(reads.items()), tuple(targets), state)
+    return BlurPass(name, shader, tuple(kwargs.items()), tuple(reads.items()), tuple(targets), state,
+                    tuple((draw_args or {}).items()))
 
 
 VariantBuilder = Callable[[object], tuple[BlurPass, ...]]

@@ -56,6 +56,32 @@ def test_a_module_adds_a_variant_in_one_line():
         bv.VARIANTS.pop(name, None)
 
 
+def test_draw_args_reach_the_draw_with_the_frames_buffers():
+    seen = []
+
+    def one_box(p):
+        (first, _) = bv.passes_of(replace(p, variant="box"))
+        viewport = lambda buffers: seen.append(sorted(buffers)) or None  # noqa: E731
+        return (replace(first, draw_args=(("viewport", viewport),)),)
+
+    try:
+        bv.variant("test_only_draw_args")(one_box)
+        ev = bokeh.evaluate_frame(bokeh.Params(variant="test_only_draw_args", **SMALL),
+                                  *bokeh._source(bokeh.Params(**SMALL)))
+        assert ev.blur_names == ("box_1",) and seen == [[bv.COC_COLOUR, bokeh.SCENE_COLOUR, bokeh.SCENE_DEPTH]]
+    finally:
+        bv.VARIANTS.pop("test_only_draw_args", None)
+
+
+def test_registered_by_name():
+    """Through the entry-point group (pyproject's ``bokeh = "passes.bokeh"``, once installed)."""
+    from gpusim import technique
+
+    tech = technique.get("bokeh")
+    assert tech.NAME == "bokeh" and [r.id for r in tech.ROWS] == [r.id for r in bokeh.ROWS]
+    assert technique.report_section(tech) is not None
+
+
 @pytest.mark.parametrize("mname", ["x360", "ps3"])
 @pytest.mark.parametrize("variant", BUILT)
 def test_every_variant_runs_on_both_machines(variant, mname):
