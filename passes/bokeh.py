@@ -59,7 +59,7 @@ from gpusim.units.coverage import Coverage
 from passes import bokeh_shaders as shaders
 from passes import bokeh_variants as variants
 from passes.bokeh_coc import Lens
-from passes.bokeh_variants import COC_COLOUR, BlurPass
+from passes.bokeh_variants import COC_COLOUR
 
 NAME = "bokeh"
 MAX_EDGE_PX = 4096
