@@ -222,3 +222,14 @@ def test_report_section_lists_every_variant_on_both_machines(tmp_path):
     assert md.count("x360: ") == md.count("ps3: ") == len(bv.VARIANTS)
     assert "2 fp16 MRTs take 48 of 2048 EDRAM tiles" in md
     assert (tmp_path / "bokeh_hex7_kernel_rhombus2.png").is_file()
+
+
+def test_every_built_in_scene_gives_nan_free_output():
+    """hex_mrt4 at a 160x90 source on every built-in scene (its own camera's lens)."""
+    from gpusim.scene.format import available_scenes
+
+    for scene in available_scenes():
+        p = bokeh.Params(variant="hex_mrt4", scene=scene, width=160, height=90, focus_m=1.0)
+        ev = bokeh.evaluate_frame(p, *bokeh._source(p))
+        for name in (bv.COC_COLOUR, bokeh.RESULT, bokeh.BLOOM_INPUT):
+            assert np.isfinite(ev.buffers[name]).all(), (scene, name)
