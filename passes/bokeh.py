@@ -319,6 +319,7 @@ def run(p: Params, machine: Machine, level: str, listener=None) -> FrameResult:
     frame = run_graph(graph, machine, level, asdict(p), images(p, ev), listener)
     frame.notes["bokeh"] = counters(frame, ev, machine, level)
     frame.notes["bokeh"]["edram"] = edram_footprint(ev, machine)
+    frame.notes["bokeh"]["edram_fp16_mrts_that_fit"] = fp16_targets_that_fit(p, machine)
     return frame
 
 
@@ -381,6 +382,16 @@ def edram_footprint(ev: Evaluation, machine: Machine) -> dict:
                         "bands": rop.predicated_tiles(t[0].width, t[0].height, [x.format for x in t],
                                                       tw, th, have)}
     return out
+
+
+def fp16_targets_that_fit(p: Params, machine: Machine) -> int | None:
+    """How many blur-buffer-sized A16B16G16R16F targets fit in EDRAM at once (None without
+    EDRAM): 640x360 takes 8 x 23 tiles at 32bpp, twice that at 64bpp, 368 of 2048: 5."""
+    if not machine.has_edram:
+        return None
+    bw, bh = variants.blur_size(p)
+    one = rop.edram_tiles(bw, bh, [F16], int(machine["edram_tile_w_px"]), int(machine["edram_tile_h_px"]))
+    return int(machine["edram_tiles"]) // one
 
 
 def metric(frame: FrameResult, name: str) -> float:

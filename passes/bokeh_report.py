@@ -80,5 +80,8 @@ def section(out: Path, data) -> list[str]:
             md += [f"{mname}: {f.total_ms:.4f} ms: {_passes(f)}", "", f"  {_counters(f)}", ""]
             if mname == "x360":
                 md += _edram(f) + [""]
+                if v == "hex_mrt4":
+                    md += [f"At most {f.notes['bokeh']['edram_fp16_mrts_that_fit']} blur-buffer-sized "
+                           "fp16 targets fit in EDRAM at once.", ""]
         forget(bokeh)
     return md

@@ -189,6 +189,8 @@ def test_edram_footprint_of_the_mrts():
     assert e == {"targets": 2, "tiles": 2 * 2 * 2 * 6, "edram_tiles": 2048, "fits": True, "bands": 1,
                  "bytes": 48 * 5120, "edram_bytes": 10 * 2**20}
     assert frame("hex_mrt4", "ps3").notes["bokeh"]["edram"] == {}
+    assert frame("hex_mrt4", "x360").notes["bokeh"]["edram_fp16_mrts_that_fit"] == 2048 // 24
+    assert bokeh.fp16_targets_that_fit(bokeh.Params(), machine("x360")) == 5  # 640x360: 368 tiles each
 
 
 def test_run_by_file_writes_the_images(tmp_path, capsys):
