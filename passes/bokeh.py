@@ -301,14 +301,19 @@ def kernel_images(p: Params) -> dict[str, np.ndarray]:
     return out
 
 
-KERNEL_ZOOM = 4
+KERNEL_ZOOM = 6
 """Each kernel texel drawn as ``KERNEL_ZOOM`` x ``KERNEL_ZOOM`` pixels (nearest) in its picture."""
 
 
 def _unit(x: np.ndarray) -> np.ndarray:
-    """A kernel's red channel scaled to its maximum, enlarged ``KERNEL_ZOOM`` times."""
+    """A kernel's red channel scaled to its maximum, cropped to a square about the impulse that
+    holds its support (and 2 texels), enlarged ``KERNEL_ZOOM`` times."""
     g = np.nan_to_num(x[..., 0].astype(np.float64))
     g = g / g.max() if g.max() > 0 else g
+    c = g.shape[0] // 2
+    ys, xs = np.nonzero(g)
+    half = min(c, int(max(np.abs(ys - c).max(initial=0), np.abs(xs - c).max(initial=0))) + 2)
+    g = g[c - half:c + half + 1, c - half:c + half + 1]
     return np.kron(g, np.ones((KERNEL_ZOOM, KERNEL_ZOOM))).astype(np.float32)
 
 
