@@ -40,6 +40,7 @@ import math
 
 import numpy as np
 
+from gpusim import render_state
 from gpusim.errors import GpusimError
 
 HEX_DIRECTIONS = {"up": (0.0, -1.0),
@@ -79,14 +80,19 @@ def _check_taps(n_taps: int, odd: bool) -> None:
 
 
 def downsample_coc(sh, coc_scale_px: float, coc_bias_px: float, max_coc_px: float,
-                   min_coc_px: float):
-    """Premultiplied colour and CoC fraction of ``max_coc_px`` (see the module)."""
+                   min_coc_px: float, coc_depth: bool = False):
+    """Premultiplied colour and CoC fraction of ``max_coc_px`` (see the module). ``coc_depth``:
+    the CoC fraction before its floor also goes to oDepth, for the Hi-Z cull of in-focus tiles
+    (``passes.bokeh_refine_shaders``)."""
     uv = sh.interp("uv", 2)
     colour = sh.tfetch("colour", uv, filter="bilinear")
     z = sh.tfetch("depth", uv, offset=(-0.5, -0.5), filter="point").x
     coc = sh.abs(sh.mad(z, coc_scale_px / max_coc_px, coc_bias_px / max_coc_px))
-    a = sh.max(sh.min(coc, 1.0), min_coc_px / max_coc_px)
+    clamped = sh.min(coc, 1.0)
+    a = sh.max(clamped, min_coc_px / max_coc_px)
     sh.export(0, sh.combine(colour.xyz * a, a))
+    if coc_depth:
+        sh.export(render_state.ODEPTH, clamped)
 
 
 def border_weight(sh, uv, offset: tuple[float, float], size: tuple[int, int]):
@@ -100,14 +106,18 @@ def border_weight(sh, uv, offset: tuple[float, float], size: tuple[int, int]):
 
 
 def blur_1d(sh, direction: tuple[float, float], taps: Taps, filter: str = "point",
-            border: str = "zero", tex: str = "src"):
+            border: str = "zero", tex: str = "src", scatter_coc_texels: float | None = None):
     """One separable pass: the weighted sum of ``taps`` along ``direction`` of ``tex``."""
-    sh.export(0, ray_sum(sh, sh.interp("uv", 2), tex, direction, taps, filter, border))
+    sh.export(0, ray_sum(sh, sh.interp("uv", 2), tex, direction, taps, filter, border,
+                         scatter_coc_texels=scatter_coc_texels))
 
 
 def ray_sum(sh, uv, tex: str, direction: tuple[float, float], taps: Taps, filter: str = "point",
-            border: str = "zero"):
-    """The weighted sum of ``taps`` of ``tex`` along ``direction`` from ``uv`` (one blur)."""
+            border: str = "zero", scatter_coc_texels: float | None = None):
+    """The weighted sum of ``taps`` of ``tex`` along ``direction`` from ``uv`` (one blur).
+    ``scatter_coc_texels`` (the CoC of alpha 1 in texels): the pseudo-scatter filter, each tap's
+    weight kept only where the sampled texel reaches the pixel
+    (``passes.bokeh_refine_shaders.scatter_weight``)."""
     if border not in BORDERS:
         raise GpusimError(f"bokeh blur: border {border!r} (known: {', '.join(BORDERS)})")
     b = sh.texture(tex)
@@ -117,42 +127,59 @@ def ray_sum(sh, uv, tex: str, direction: tuple[float, float], taps: Taps, filter
         t = sh.tfetch(tex, uv, offset=o, filter=filter)
         if border == "zero":
             t = t * border_weight(sh, uv, o, (b.width, b.height))
-        acc = t * float(weight) if acc is None else sh.mad(t, float(weight), acc)
+        if scatter_coc_texels is not None:
+            from passes.bokeh_refine_shaders import scatter_weight
+
+            weight = scatter_weight(sh, t, off, weight, scatter_coc_texels)
+        acc = t * weight if acc is None else sh.mad(t, weight, acc)
     return acc
 
 
-def hex_mrt5_pass1(sh, taps: Taps, border: str = "zero"):
+def hex_mrt5_pass1(sh, taps: Taps, border: str = "zero",
+                   scatter_coc_texels: float | None = None):
     """The 2-pass hexagon with 5 blurs, pass 1: MRT0 = up(src), MRT1 = down-left(src)."""
     uv = sh.interp("uv", 2)
-    sh.export(0, ray_sum(sh, uv, "src", HEX_DIRECTIONS["up"], taps, "bilinear", border))
-    sh.export(1, ray_sum(sh, uv, "src", HEX_DIRECTIONS["down_left"], taps, "bilinear", border))
+    sh.export(0, ray_sum(sh, uv, "src", HEX_DIRECTIONS["up"], taps, "bilinear", border,
+                         scatter_coc_texels=scatter_coc_texels))
+    sh.export(1, ray_sum(sh, uv, "src", HEX_DIRECTIONS["down_left"], taps, "bilinear", border,
+                         scatter_coc_texels=scatter_coc_texels))
 
 
-def hex_mrt5_pass2(sh, taps: Taps, border: str = "zero"):
+def hex_mrt5_pass2(sh, taps: Taps, border: str = "zero",
+                   scatter_coc_texels: float | None = None):
     """Pass 2 with the combine: (down-left(mrt0) + down-right(mrt0) + down-right(mrt1)) / 3."""
     uv = sh.interp("uv", 2)
-    r0 = ray_sum(sh, uv, "mrt0", HEX_DIRECTIONS["down_left"], taps, "bilinear", border)
-    r1 = ray_sum(sh, uv, "mrt0", HEX_DIRECTIONS["down_right"], taps, "bilinear", border)
-    r2 = ray_sum(sh, uv, "mrt1", HEX_DIRECTIONS["down_right"], taps, "bilinear", border)
+    r0 = ray_sum(sh, uv, "mrt0", HEX_DIRECTIONS["down_left"], taps, "bilinear", border,
+                 scatter_coc_texels=scatter_coc_texels)
+    r1 = ray_sum(sh, uv, "mrt0", HEX_DIRECTIONS["down_right"], taps, "bilinear", border,
+                 scatter_coc_texels=scatter_coc_texels)
+    r2 = ray_sum(sh, uv, "mrt1", HEX_DIRECTIONS["down_right"], taps, "bilinear", border,
+                 scatter_coc_texels=scatter_coc_texels)
     sh.export(0, (r0 + r1 + r2) * (1.0 / 3.0))
 
 
-def hex_mrt4_pass1(sh, taps: Taps, border: str = "zero"):
+def hex_mrt4_pass1(sh, taps: Taps, border: str = "zero",
+                   scatter_coc_texels: float | None = None):
     """The talk's 2-pass hexagon with 4 blurs, pass 1: MRT0 = up(src), and the up blur added
     onto the down-left blur, MRT1 = (up(src) + down-left(src)) / 2: halved so that the sum of
     two averages cannot pass the fp16 maximum (pass 2 doubles it back)."""
     uv = sh.interp("uv", 2)
-    up = ray_sum(sh, uv, "src", HEX_DIRECTIONS["up"], taps, "bilinear", border)
-    down_left = ray_sum(sh, uv, "src", HEX_DIRECTIONS["down_left"], taps, "bilinear", border)
+    up = ray_sum(sh, uv, "src", HEX_DIRECTIONS["up"], taps, "bilinear", border,
+                 scatter_coc_texels=scatter_coc_texels)
+    down_left = ray_sum(sh, uv, "src", HEX_DIRECTIONS["down_left"], taps, "bilinear", border,
+                        scatter_coc_texels=scatter_coc_texels)
     sh.export(0, up)
     sh.export(1, (up + down_left) * 0.5)
 
 
-def hex_mrt4_pass2(sh, taps: Taps, border: str = "zero"):
+def hex_mrt4_pass2(sh, taps: Taps, border: str = "zero",
+                   scatter_coc_texels: float | None = None):
     """Pass 2: (down-left(mrt0) + 2 down-right(mrt1)) / 3, rhombi 2 and 3 in one blur."""
     uv = sh.interp("uv", 2)
-    r0 = ray_sum(sh, uv, "mrt0", HEX_DIRECTIONS["down_left"], taps, "bilinear", border)
-    r12 = ray_sum(sh, uv, "mrt1", HEX_DIRECTIONS["down_right"], taps, "bilinear", border)
+    r0 = ray_sum(sh, uv, "mrt0", HEX_DIRECTIONS["down_left"], taps, "bilinear", border,
+                 scatter_coc_texels=scatter_coc_texels)
+    r12 = ray_sum(sh, uv, "mrt1", HEX_DIRECTIONS["down_right"], taps, "bilinear", border,
+                  scatter_coc_texels=scatter_coc_texels)
     sh.export(0, sh.mad(r12, 2.0 / 3.0, r0 * (1.0 / 3.0)))
 
 
