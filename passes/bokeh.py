@@ -26,13 +26,13 @@ from functools import lru_cache
 
 import numpy as np
 
-from gpusim import cost
+from gpusim import cost, hiz_state
 from gpusim.cost import fetch
 from gpusim.draw import Draw, RenderTarget, run_draw
 from gpusim.errors import GpusimError
 from gpusim.execute import run_graph
 from gpusim.frame import FrameResult
-from gpusim.graph import TEXTURE, FrameGraph
+from gpusim.graph import TARGET, TEXTURE, FrameGraph
 from gpusim.machines import Machine
 from gpusim.params import check_params
 from gpusim.pipeline import EvaluatedPass
@@ -44,6 +44,7 @@ from gpusim.units import rop
 from gpusim.units.coverage import Coverage
 from passes import bokeh_shaders as shaders
 from passes import bokeh_variants as variants
+from passes import bokeh_variants_refine as refine  # registers iterative, disc2d
 from passes.bokeh_coc import Lens
 from passes.bokeh_variants import COC_COLOUR, BlurPass
 
@@ -60,7 +61,7 @@ BORDERS = shaders.BORDERS
 class Params:
     variant: str = field(default="hex_mrt4", metadata={
         "doc": "the blur (passes.bokeh_variants.VARIANTS): gauss, box, skewed_box, hex7, "
-        "hex_mrt5, hex_mrt4, and any a module registers"})
+        "hex_mrt5, hex_mrt4, iterative, disc2d (passes.bokeh_variants_refine), and any a module registers"})
     taps: int = field(default=17, metadata={"min": 3, "max": 63, "doc": "taps of a full "
                       "centred blur (odd, 2r + 1); the hexagonal forms' rays have r = taps // 2"})
     width: int = field(default=1280, metadata={"min": 2, "max": MAX_EDGE_PX,
@@ -77,6 +78,10 @@ class Params:
                         "doc": "off-screen taps: zero (border colour, by hand) or clamp"})
     half_sample: bool = field(default=True, metadata={"doc": "rays start half a sample out "
                               "(against the rhombi's double brightening)"})
+    pseudo_scatter: bool = field(default=False, metadata={"doc": "the pseudo-scatter filter on "
+                                 "the ray blurs (passes.bokeh_refine_shaders)"})
+    hiz_cull: bool = field(default=False, metadata={"doc": "CoC as depth, blur planes at z 0.001 "
+                           "so Hi-Z rejects in-focus tiles, then the refill copy"})
 
 
 ROWS: list[Row] = [
@@ -125,14 +130,14 @@ class Evaluation:
 
 
 def _draw(name, shader, params, textures: dict[str, tuple[str, np.ndarray, object]], targets,
-          state: RenderState | None, alu_fp16: bool, early_z: bool):
+          state: RenderState | None, alu_fp16: bool, early_z: bool, **draw_kw):
     """A full-screen draw of ``shader`` over its first target; ``textures``: shader name ->
     (resource, texels, format)."""
     binds = {k: TextureBinding(k, fmt, v.shape[1], v.shape[0]) for k, (_, v, fmt) in textures.items()}
     texels = {k: v.astype(np.float32) for k, (_, v, _) in textures.items()}
     w, h = targets[0].width, targets[0].height
     draw = Draw(name, shader, dict(params), binds, texels, list(targets), Coverage(w, h),
-                state=state or RenderState())
+                state=state or RenderState(), **draw_kw)
     return EvaluatedPass(name, run_draw(draw, alu_fp16=alu_fp16, early_z=early_z))
 
 
@@ -146,9 +151,10 @@ def _source(p: Params) -> tuple[np.ndarray, np.ndarray]:
 
 
 @lru_cache(maxsize=8)
-def evaluate(p: Params, alu_fp16: bool = False, early_z: bool = False) -> Evaluation:
+def evaluate(p: Params, alu_fp16: bool = False, early_z: bool = False,
+             hiz_tile: tuple[int, int] | None = None) -> Evaluation:
     """Every pass of ``p``'s frame evaluated (``alu_fp16``, ``early_z``: the machine's, see
-    ``gpusim.draw.run_draw``)."""
+    ``gpusim.draw.run_draw``; ``hiz_tile``: its Hi-Z tile, for ``hiz_cull``)."""
     check(p)
     colour, z = _source(p)
     bw, bh = variants.blur_size(p)
@@ -157,24 +163,37 @@ def evaluate(p: Params, alu_fp16: bool = False, early_z: bool = False) -> Evalua
     formats = {SCENE_COLOUR: F16, SCENE_DEPTH: D24S8}
     done, reads, blur_names = [], {}, []
 
-    def add(name, shader, params, binds: dict[str, str], targets, state=None):
+    cull = refine.HiZCull.of(p, hiz_tile)
+
+    def add(name, shader, params, binds: dict[str, str], targets, state=None, **draw_kw):
         tex = {k: (r, buffers[r], formats[r]) for k, r in binds.items()}
-        ep = _draw(name, shader, params, tex, targets, state, alu_fp16, early_z)
+        ep = _draw(name, shader, params, tex, targets, state, alu_fp16, early_z, **draw_kw)
+        if cull is not None:
+            cull.follow(ep.run)
         for i, rt in enumerate(targets):
             buffers[rt.name], formats[rt.name] = ep.run.outputs[i][: rt.height, : rt.width], rt.format
         done.append(ep)
         reads[name] = tuple(binds.values())
         return ep
 
+    extra, down_kw = cull.downsample() if cull is not None else ({}, {})
     add("downsample", shaders.downsample_coc,
-        {"coc_scale_px": s, "coc_bias_px": b, "max_coc_px": p.max_coc_px, "min_coc_px": p.min_coc_px},
-        {"colour": SCENE_COLOUR, "depth": SCENE_DEPTH}, [RenderTarget(COC_COLOUR, F16, bw, bh)])
-    blur = variants.passes_of(p)
+        {"coc_scale_px": s, "coc_bias_px": b, "max_coc_px": p.max_coc_px, "min_coc_px": p.min_coc_px,
+         **extra}, {"colour": SCENE_COLOUR, "depth": SCENE_DEPTH},
+        [RenderTarget(COC_COLOUR, F16, bw, bh)], **down_kw)
+    blur = refine.with_scatter(p, variants.passes_of(p))
     for bp in blur:
         targets = [RenderTarget(t.name, get_format(t.format), t.width, t.height) for t in bp.targets]
-        add(bp.name, bp.shader, bp.params, bp.bindings, targets, bp.state)
+        cull_kw = cull.blur(targets) if cull is not None else {}
+        add(bp.name, bp.shader, bp.params, bp.bindings, targets, bp.state or cull_kw.pop("state", None),
+            **{k: v for k, v in cull_kw.items() if k != "state"})
         blur_names.append(bp.name)
     result = blur[-1].targets[0].name
+    if cull is not None:
+        rt = RenderTarget(result, F16, bw, bh)
+        kw = cull.copy(buffers[result])
+        add(refine.COPY_PASS, refine.rs.copy_src, {}, {"src": COC_COLOUR}, [rt], kw.pop("state"), **kw)
+        blur_names.append(refine.COPY_PASS)
     add("recover", shaders.recover, {}, {"src": result}, [RenderTarget(RESULT, F16, bw, bh)])
     add("bloom_downsample", bloom_downsample, {}, {"src": RESULT},
         [RenderTarget(BLOOM_INPUT, F16, max(1, bw // 2), max(1, bh // 2))])
@@ -195,9 +214,10 @@ def evaluate_for(p: Params, machine: Machine | None) -> Evaluation:
     """``evaluate`` with ``machine``'s early Z and, where it has fp16 ALUs and a shader holds
     fp16 values, its fp16 rounding (otherwise one evaluation serves both machines)."""
     early = bool(machine.early_z_per_pixel) if machine is not None else False
-    ev = evaluate(p, False, early)
+    tile = hiz_state.tile_px(machine) if machine is not None and p.hiz_cull else None
+    ev = evaluate(p, False, early, tile)
     if machine is not None and machine.has_fp16_alu and holds_fp16(ev):
-        ev = evaluate(p, True, early)
+        ev = evaluate(p, True, early, tile)
     return ev
 
 
@@ -212,7 +232,8 @@ def frame_graph(p: Params, machine: Machine | None = None) -> tuple[FrameGraph, 
     graph.resource(SCENE_COLOUR, TEXTURE, F16, p.width, p.height)
     graph.resource(SCENE_DEPTH, TEXTURE, D24S8, p.width, p.height)
     for ep in ev.passes:
-        graph.gpu(ep.name, ep, reads=ev.reads[ep.name])
+        graph.gpu(ep.name, ep, reads=ev.reads[ep.name],
+                  kinds={ev.result: TARGET} if ep.name == refine.COPY_PASS else None)
     graph.output(RESULT, BLOOM_INPUT)
     return graph, ev
 
