@@ -47,6 +47,11 @@ def run(shader, texels: dict, n_targets: int = 1, size=None, **draw_kw):
     return run_draw(draw)
 
 
+def written(r) -> np.ndarray:
+    """The pixels a draw's ROP wrote (late-tested draws keep them apart from the shaded ones)."""
+    return r.rop_mask if r.rop_mask is not None else r.draw.coverage.mask
+
+
 def outs(r) -> list[np.ndarray]:
     return [r.outputs[i].astype(np.float64) for i in sorted(r.outputs)]
 
@@ -317,8 +322,8 @@ def test_hiz_rejects_the_tiles_wholly_in_focus(machine, request):
     assert copy.hiz_tiles_rejected == 0  # its func runs against the bound: nothing culled
     assert p1.tested_px == p2.tested_px == coc_depth.size - brute * tile[0] * tile[1]
     out_of_focus = coc_depth > d24(np.float32([rs.PLANE_DEPTH]))[0]
-    np.testing.assert_array_equal(p2.draw.coverage.mask, out_of_focus)  # written by the blur
-    np.testing.assert_array_equal(copy.draw.coverage.mask, ~out_of_focus)  # refilled by the copy
+    np.testing.assert_array_equal(written(p2), out_of_focus)  # written by the blur
+    np.testing.assert_array_equal(written(copy), ~out_of_focus)  # refilled by the copy
 
 
 def test_after_the_copy_the_culled_image_equals_the_no_cull_one_where_in_focus(x360):
@@ -401,3 +406,48 @@ def test_bad_input_is_one_line():
     with pytest.raises(GpusimError):
         trace_shader("s", bs.blur_1d, {"src": TextureBinding("src", F16, 8, 8)},
                      direction=(1.0, 0.0), taps=bs.box_taps(3), scatter_coc_texels=0.0)
+
+
+# --------------------------------------------------------------------------------------------
+# the variants and options in the technique
+# --------------------------------------------------------------------------------------------
+
+
+def test_refine_variants_run_in_the_technique():
+    from passes import bokeh
+    from passes import bokeh_variants as variants
+
+    assert {"iterative", "disc2d"} <= set(variants.VARIANTS)
+    it = bokeh.evaluate(bokeh.Params(variant="iterative", taps=9, width=64, height=36))
+    assert it.blur_names == tuple(f"iterative_pass{i}" for i in range(1, 5))
+    n, s = rs.iterative_split(4)
+    per_px = sum(len(ep.run.trace.executed_fetches()) for ep in it.passes if ep.name in it.blur_names)
+    assert per_px == 4 * (n + s)
+    disc = bokeh.evaluate(bokeh.Params(variant="disc2d", taps=9, width=64, height=36))
+    (ep,) = [e for e in disc.passes if e.name in disc.blur_names]
+    assert len(ep.run.trace.executed_fetches()) == len(rs.disc_taps(4.0)) == 49
+    for ev in (it, disc):
+        assert np.isfinite(ev.buffers[bokeh.RESULT]).all()
+
+
+def test_options_in_the_technique(x360):
+    """pseudo_scatter reaches every ray blur; hiz_cull rejects the tiles the downsample's CoC
+    depth puts wholly in focus and the copy refills what the blurs did not write."""
+    from passes import bokeh
+
+    p = bokeh.Params(taps=9, width=256, height=128, f_stop=22.0, hiz_cull=True, pseudo_scatter=True)
+    ev = bokeh.evaluate_for(p, x360)
+    runs = {e.name: e.run for e in ev.passes}
+    assert ev.blur_names[-1] == "hiz_refill_copy"
+    assert all(runs[n].draw.params["scatter_coc_texels"] == p.max_coc_px for n in ev.blur_names[:2])
+    tile = hiz_state.tile_px(x360)
+    depth = runs["downsample"].depth_stencil.depth
+    brute = int((tiles.tile_max(depth, np.ones(depth.shape, bool), *tile)
+                 <= d24(np.float32([rs.PLANE_DEPTH]))[0]).sum())
+    assert 0 < brute < depth.size // (tile[0] * tile[1])
+    assert runs["hex_mrt4_pass1"].hiz_tiles_rejected == runs["hex_mrt4_pass2"].hiz_tiles_rejected == brute
+    out_of_focus = depth > d24(np.float32([rs.PLANE_DEPTH]))[0]
+    np.testing.assert_array_equal(written(runs["hiz_refill_copy"]), ~out_of_focus)
+    assert np.isfinite(ev.buffers[bokeh.RESULT]).all()
+    plain = bokeh.evaluate_for(bokeh.Params(taps=9, width=256, height=128, f_stop=22.0), x360)
+    assert "coc_depth" not in {e.name: e for e in plain.passes}["downsample"].run.draw.params
