@@ -87,7 +87,7 @@ class Params:
 ROWS: list[Row] = [
     Row("bokeh.hex_vs_gauss.x360.bandwidth_ratio", {"variant": "hex_mrt4"}, "x360",
         "bandwidth_bytes", against={"variant": "gauss"}),
-    Row("bokeh.hex_vs_gauss.x360.tap_ratio", {"variant": "hex_mrt4"}, "x360", "taps",
+    Row("bokeh.hex_vs_gauss.x360.tap_ratio", {"variant": "hex_mrt4"}, "x360", "blur_taps",
         against={"variant": "gauss"}),
 ]
 
@@ -370,7 +370,7 @@ def metric(frame: FrameResult, name: str) -> float:
     note = frame.notes.get("bokeh", {}).get("blur", {})
     if name == "bandwidth_bytes":
         return float(note["memory_bytes"])
-    if name == "taps":
+    if name in ("blur_taps", "taps"):  # blur_taps: a sweep's column beside the taps parameter
         return float(note["taps"])
     if name == "blur_ms":
         names = set(frame.notes["bokeh"]["blur_passes"])
@@ -380,7 +380,7 @@ def metric(frame: FrameResult, name: str) -> float:
 
 def metric_steps(frame: FrameResult, name: str) -> list:
     """The blur passes' steps for the blur metrics, else every step."""
-    if name in ("bandwidth_bytes", "taps", "blur_ms"):
+    if name in ("bandwidth_bytes", "blur_taps", "taps", "blur_ms"):
         names = set(frame.notes.get("bokeh", {}).get("blur_passes", {}))
         return [s for pc in frame.passes if pc.name in names for s in pc.steps]
     return frame.steps

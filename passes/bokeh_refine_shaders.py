@@ -5,7 +5,7 @@ language on top of ``passes.bokeh_shaders`` (its rays, taps and border zero).
 - **Iterative refinement** (``iterative_pass1..4``): the hexagon's equal weights let a ray of
   ``n * s`` taps be split into an undersampled ray of ``n`` taps ``s`` texels apart
   (``coarse_ray_taps``) and a ray of ``s`` taps one texel apart (``fine_ray_taps``) that fills
-  in the gaps: offsets ``start + s k + j`` for k < n, j < s are each ``start + m``, m < n s,
+  in the gaps (``iterative_split`` picks n and s): offsets ``start + s k + j`` for k < n, j < s are each ``start + m``, m < n s,
   once. Each of the talk's 4 hexagon blurs (``hex_mrt4``: up and down-left on the source, then
   down-left on MRT0 and down-right on MRT1) becomes two half blurs: 8 half blurs of ``n`` and
   ``s`` taps reaching as far as rays of ``n s`` taps (``n + s`` taps against ``n s``). Pass 1:
@@ -64,11 +64,13 @@ def fine_ray_taps(stride: int) -> bs.Taps:
 
 
 def iterative_split(ray_taps: int) -> tuple[int, int]:
-    """(coarse taps n, stride s) with n s >= ``ray_taps`` and n + s least (s = ceil(sqrt)):
-    the split of a ray of ``ray_taps`` taps into two half blurs."""
+    """(coarse taps n, stride s) splitting a ray of ``ray_taps`` taps into two half blurs: the
+    fewest taps n + s with n s >= ``ray_taps``, then the least overreach n s - ``ray_taps``
+    (then the smaller stride). Exact (n s = ``ray_taps``) for 1..4, 6, 8, 9, 12; else the ray
+    reaches up to s - 1 texels further."""
     _check_count("ray taps", ray_taps)
-    s = math.isqrt(ray_taps - 1) + 1
-    return -(-ray_taps // s), s
+    best = min((-(-ray_taps // s) + s, -(-ray_taps // s) * s - ray_taps, s) for s in range(1, ray_taps + 1))
+    return best[0] - best[2], best[2]
 
 
 def _check_count(what: str, n) -> None:

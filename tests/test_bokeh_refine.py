@@ -143,9 +143,10 @@ def test_split_rays_compose_to_the_long_ray():
     n, s = 3, 3
     offs = sorted(a + b for a, _ in rs.coarse_ray_taps(n, s) for b, _ in rs.fine_ray_taps(s))
     assert offs == [o for o, _ in bs.ray_taps(n * s)]
-    assert rs.iterative_split(9) == (3, 3) and rs.iterative_split(10) == (3, 4)
+    assert rs.iterative_split(9) == (3, 3) and rs.iterative_split(8) == (4, 2)
+    assert rs.iterative_split(3) == (3, 1) and rs.iterative_split(12) == (4, 3)
     n2, s2 = rs.iterative_split(30)
-    assert n2 * s2 >= 30 and n2 + s2 <= 11
+    assert n2 * s2 >= 30 and n2 + s2 == 11
 
 
 def test_iterative_matches_its_kernel_and_reaches_the_larger_hexagon():
