@@ -27,7 +27,9 @@ from functools import lru_cache
 import numpy as np
 
 from gpusim import cost, hiz_state
+from gpusim.budget import MemoryEstimate, frame_estimate
 from gpusim.cost import fetch
+from gpusim.cost import rsx as rsx_cost
 from gpusim.draw import Draw, RenderTarget, run_draw
 from gpusim.errors import GpusimError
 from gpusim.execute import run_graph
@@ -77,7 +79,9 @@ class Params:
     border: str = field(default="zero", metadata={"choices": BORDERS,
                         "doc": "off-screen taps: zero (border colour, by hand) or clamp"})
     half_sample: bool = field(default=True, metadata={"doc": "rays start half a sample out "
-                              "(against the rhombi's double brightening)"})
+                              "(against the rhombi's double brightening)",
+                              "only_with": {"variant": ("skewed_box", "hex7", "hex_mrt5", "hex_mrt4",
+                                                        "iterative")}})
     pseudo_scatter: bool = field(default=False, metadata={"doc": "the pseudo-scatter filter on "
                                  "the ray blurs (passes.bokeh_refine_shaders)"})
     hiz_cull: bool = field(default=False, metadata={"doc": "CoC as depth, blur planes at z 0.001 "
@@ -90,6 +94,17 @@ ROWS: list[Row] = [
     Row("bokeh.hex_vs_gauss.x360.tap_ratio", {"variant": "hex_mrt4"}, "x360", "blur_taps",
         against={"variant": "gauss"}),
 ]
+
+
+PEAK_PER_PX_BYTES = 400
+"""Resident bytes per source pixel of a run (the scene's G-buffer and colour, every pass's
+buffers, fetch coordinates and cache lines): hex7, the largest, measured at 720p and 360p
+(500 and 256 MB peak: ~360 bytes a pixel), rounded up."""
+
+
+def peak_bytes(p: Params) -> MemoryEstimate:
+    """The run's peak memory from its source size (``gpusim.budget``)."""
+    return frame_estimate(p.width, p.height, PEAK_PER_PX_BYTES)
 
 
 def check(p: Params) -> None:
@@ -157,6 +172,16 @@ def evaluate(p: Params, alu_fp16: bool = False, early_z: bool = False,
     ``gpusim.draw.run_draw``; ``hiz_tile``: its Hi-Z tile, for ``hiz_cull``)."""
     check(p)
     colour, z = _source(p)
+    return evaluate_frame(p, colour, z, alu_fp16, early_z, hiz_tile=hiz_tile)
+
+
+def evaluate_frame(p: Params, colour: np.ndarray, z: np.ndarray, alu_fp16: bool = False,
+                   early_z: bool = False, hiz_tile: tuple[int, int] | None = None) -> Evaluation:
+    """``evaluate`` of a given source: fp16 ``colour`` (H, W, 4) and raw depth ``z`` (H, W, 1)
+    at ``p``'s size (not cached: tests of extreme inputs)."""
+    if colour.shape[:2] != (p.height, p.width) or z.shape[:2] != (p.height, p.width):
+        raise GpusimError(f"bokeh: source of {colour.shape[:2]} / {z.shape[:2]} px, "
+                          f"the parameters say {(p.height, p.width)}")
     bw, bh = variants.blur_size(p)
     s, b = lens(p).coc_scale_bias_px()
     buffers = {SCENE_COLOUR: colour, SCENE_DEPTH: z}
@@ -316,7 +341,7 @@ def texture_memory_bytes(machine: Machine, run, level: str) -> int:
     if not plan.scheduled:
         return fetch.bound_sampled_bytes(run)
     prog = cost.program(run, machine)
-    lanes = int(machine["vector_px"]) if machine.has_edram else 4
+    lanes = int(machine["vector_px"]) if machine.gpu == "xenos" else rsx_cost.LINE_LANES
     costs = fetch.fetch_costs(machine, run, prog.fetch_ops, plan.fetch_lines, lanes)
     return fetch.fetch_memory_bytes(machine, run, costs)
 
@@ -349,16 +374,19 @@ def _params_of(frame: FrameResult) -> Params:
 
 
 def edram_footprint(ev: Evaluation, machine: Machine) -> dict:
-    """Per blur pass: EDRAM tiles its targets take (``rop.edram_tiles``) against the machine's
-    ``edram_tiles`` (10 MiB on Xenos), and whether they fit (else predicated tiling bands)."""
+    """Per pass: EDRAM tiles (and bytes) its targets take (``rop.edram_tiles``: a 64bpp target
+    two tiles per 80x16 pixels) against the machine's ``edram_tiles`` (2048 x 5120 B = 10 MiB on
+    Xenos), whether they fit, and the predicated-tiling bands when they do not."""
     if not machine.has_edram:
         return {}
     tw, th, have = int(machine["edram_tile_w_px"]), int(machine["edram_tile_h_px"]), int(machine["edram_tiles"])
+    tile_b = tw * th * 4  # a tile holds tw x th samples at 32 bits (x360.toml edram_tiles)
     out = {}
     for ep in ev.passes:
         t = ep.run.draw.targets
         need = rop.edram_tiles(t[0].width, t[0].height, [x.format for x in t], tw, th)
         out[ep.name] = {"targets": len(t), "tiles": need, "edram_tiles": have, "fits": need <= have,
+                        "bytes": need * tile_b, "edram_bytes": have * tile_b,
                         "bands": rop.predicated_tiles(t[0].width, t[0].height, [x.format for x in t],
                                                       tw, th, have)}
     return out
