@@ -38,3 +38,14 @@ def test_tiny_bokeh_sweeps_run(x360):
     assert len(rows) == 3 and all(r["status"] == OK for r in rows), [r.get("error") for r in rows]
     assert all(r["total_ms"] > 0 for r in rows)
     assert "pass.hiz_refill_copy_ms" in rows[-1] and rows[-1]["hiz_cull"] is True
+
+
+def test_plot_groups_lines_by_the_swept_axes_only(tmp_path):
+    """bokeh's metric columns (``bandwidth_bytes``, ``blur_taps``) vary with every point but
+    are results: with the spec beside the results, only swept axes split a plot's lines."""
+    from gpusim.sweep.plot import _swept
+
+    (tmp_path / "r.spec.toml").write_text('technique = "bokeh"\n[params]\nvariant = ["gauss"]\n'
+                                          'taps = [3, 5]\nmachine.gpr_ps = [32, 64]\n')
+    assert _swept(tmp_path / "r.csv") == {"variant", "taps", "machine.gpr_ps", "machine", "level", "scene"}
+    assert _swept(tmp_path / "none.csv") is None

@@ -9,7 +9,7 @@ import pandas as pd
 from gpusim.atomic import save_figure
 from gpusim.errors import GpusimError
 from gpusim.sweep.ranking import crossings
-from gpusim.sweep.store import load_results
+from gpusim.sweep.store import load_results, sidecar
 
 IDENTITY = ("point", "key", "status", "error", "sim_s", "bottleneck", "bottleneck_step")
 
@@ -23,6 +23,21 @@ def _varying(df: pd.DataFrame, skip: set[str]) -> list[str]:
         if df[c].nunique(dropna=False) > 1:
             out.append(c)
     return out
+
+
+def _swept(results: Path) -> set[str] | None:
+    """The columns the spec beside ``results`` sweeps (its parameter and machine axes, the
+    machine and level), so that a technique's metric columns that take no ``_ms`` or ``_clk``
+    suffix (bokeh's ``bandwidth_bytes``) do not split the lines; None without the spec."""
+    import tomllib
+
+    spec = sidecar(Path(results), ".spec.toml")
+    if not spec.is_file():
+        return None
+    params = tomllib.loads(spec.read_text()).get("params", {})
+    flat = {f"{k}.{sub}" if isinstance(v, dict) else k
+            for k, v in params.items() for sub in (v if isinstance(v, dict) else [None])}
+    return flat | {"machine", "level", "scene"}
 
 
 def _where(df: pd.DataFrame, where: list[str]) -> pd.DataFrame:
@@ -72,7 +87,8 @@ def plot_results(results: str | Path, x: str, y: str = "total_ms", hue: str | No
     numeric_x = pd.api.types.is_numeric_dtype(df[x]) and not pd.api.types.is_bool_dtype(df[x])
     cats = list(dict.fromkeys(df[x].astype(str))) if not numeric_x else []
     xpos = (lambda s: s.astype(float)) if numeric_x else (lambda s: s.astype(str).map(cats.index))
-    others = _varying(df, {x, y} | ({hue} if hue else set()))
+    swept = _swept(Path(results))
+    others = [c for c in _varying(df, {x, y} | ({hue} if hue else set())) if swept is None or c in swept]
     fig, ax = plt.subplots(figsize=(8, 5))
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     hue_values = list(dict.fromkeys(df[hue])) if hue else [None]
