@@ -83,7 +83,9 @@ class Params:
                               "only_with": {"variant": ("skewed_box", "hex7", "hex_mrt5", "hex_mrt4",
                                                         "iterative")}})
     pseudo_scatter: bool = field(default=False, metadata={"doc": "the pseudo-scatter filter on "
-                                 "the ray blurs (passes.bokeh_refine_shaders)"})
+                                 "the ray blurs (passes.bokeh_refine_shaders)", "only_with": {
+                                     "variant": ("gauss", "box", "skewed_box", "hex7", "hex_mrt5",
+                                                 "hex_mrt4", "iterative")}})
     hiz_cull: bool = field(default=False, metadata={"doc": "CoC as depth, blur planes at z 0.001 "
                            "so Hi-Z rejects in-focus tiles, then the refill copy"})
 
