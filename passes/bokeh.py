@@ -18,6 +18,18 @@ its ROP bytes into the render target (GDDR3 on RSX; EDRAM on Xenos, where they a
 not memory traffic), and its taps (the trace's executed fetches times the pixels shaded).
 Rows: ``bokeh.hex_vs_gauss.x360.bandwidth_ratio`` (memory bytes read + written, hex_mrt4 over
 gauss) and ``bokeh.hex_vs_gauss.x360.tap_ratio``.
+
+What the talk counts for its "Total of 50% more": whole buffers moved, the Gaussian reading 1 and
+writing 1 in each of its 2 passes (4), the hexagon reading 1 and writing 2 (MRT0, MRT1) in pass 1
+and reading 2 and writing 1 in pass 2 (6): 6 / 4 = 1.5. What the model counts on Xenos: the
+texture unit's compulsory bytes (each sampled buffer's distinct cache lines once per draw: the
+cache is taken to hold a draw's working set, so the 5-blur form's pass 2, which samples MRT0 for
+two blurs, reads it once, and hex_mrt5 moves what hex_mrt4 does) plus the resolves' bytes into
+memory (each rounded up to the resolve rectangle); the ROP's writes stay inside EDRAM. At the
+default 640x360 buffers the two counts agree exactly (1.5); RSX, writing its targets to GDDR3,
+gives 1.5 as well. The tap ratio is the traces' executed fetches times the pixels: rays of
+r = taps // 2 taps (8 at taps = 17) against the Gaussian's 2r + 1, 4r / (2 (2r + 1)) = 16/17: an
+odd centred count has no exact half, so the talk's "same #taps" is 0.94 here.
 """
 from __future__ import annotations
 
@@ -48,7 +60,7 @@ from passes import bokeh_shaders as shaders
 from passes import bokeh_variants as variants
 from passes import bokeh_variants_refine as refine  # registers iterative, disc2d
 from passes.bokeh_coc import Lens
-from passes.bokeh_variants import COC_COLOUR, BlurPass
+from passes.bokeh_variants import COC_COLOUR
 
 NAME = "bokeh"
 MAX_EDGE_PX = 4096
@@ -147,14 +159,14 @@ class Evaluation:
 
 
 def _draw(name, shader, params, textures: dict[str, tuple[str, np.ndarray, object]], targets,
-          state: RenderState | None, alu_fp16: bool, early_z: bool, **draw_kw):
+          state: RenderState | None, alu_fp16: bool, early_z: bool, draw_args: dict | None = None):
     """A full-screen draw of ``shader`` over its first target; ``textures``: shader name ->
-    (resource, texels, format)."""
+    (resource, texels, format); ``draw_args``: further ``Draw`` keyword arguments."""
     binds = {k: TextureBinding(k, fmt, v.shape[1], v.shape[0]) for k, (_, v, fmt) in textures.items()}
     texels = {k: v.astype(np.float32) for k, (_, v, _) in textures.items()}
     w, h = targets[0].width, targets[0].height
     draw = Draw(name, shader, dict(params), binds, texels, list(targets), Coverage(w, h),
-                state=state or RenderState(), **draw_kw)
+                state=state or RenderState(), **(draw_args or {}))
     return EvaluatedPass(name, run_draw(draw, alu_fp16=alu_fp16, early_z=early_z))
 
 
@@ -192,9 +204,10 @@ def evaluate_frame(p: Params, colour: np.ndarray, z: np.ndarray, alu_fp16: bool 
 
     cull = refine.HiZCull.of(p, hiz_tile)
 
-    def add(name, shader, params, binds: dict[str, str], targets, state=None, **draw_kw):
+    def add(name, shader, params, binds: dict[str, str], targets, state=None, draw_args=(), **draw_kw):
         tex = {k: (r, buffers[r], formats[r]) for k, r in binds.items()}
-        ep = _draw(name, shader, params, tex, targets, state, alu_fp16, early_z, **draw_kw)
+        extra = {k: (v(buffers) if callable(v) else v) for k, v in draw_args}
+        ep = _draw(name, shader, params, tex, targets, state, alu_fp16, early_z, {**extra, **draw_kw})
         if cull is not None:
             cull.follow(ep.run)
         for i, rt in enumerate(targets):
@@ -213,7 +226,7 @@ def evaluate_frame(p: Params, colour: np.ndarray, z: np.ndarray, alu_fp16: bool 
         targets = [RenderTarget(t.name, get_format(t.format), t.width, t.height) for t in bp.targets]
         cull_kw = cull.blur(targets) if cull is not None else {}
         add(bp.name, bp.shader, bp.params, bp.bindings, targets, bp.state or cull_kw.pop("state", None),
-            **{k: v for k, v in cull_kw.items() if k != "state"})
+            bp.draw_args, **{k: v for k, v in cull_kw.items() if k != "state"})
         blur_names.append(bp.name)
     result = blur[-1].targets[0].name
     if cull is not None:
@@ -303,7 +316,7 @@ def kernel_images(p: Params) -> dict[str, np.ndarray]:
     for bp in variants.passes_of(p):
         tex = {k: (r, buffers[r], F16) for k, r in bp.bindings.items()}
         targets = [RenderTarget(t.name, get_format(t.format), n, n) for t in bp.targets]
-        ep = _draw(bp.name, bp.shader, bp.params, tex, targets, bp.state, False, False)
+        ep = _draw(bp.name, bp.shader, bp.params, tex, targets, None, False, False)  # no test: the shape
         for i, t in enumerate(targets):
             buffers[t.name] = ep.run.outputs[i]
         if bp.name.startswith("hex7_r") and bp.name[-1].isdigit() and "_" not in bp.name[6:]:
@@ -312,14 +325,19 @@ def kernel_images(p: Params) -> dict[str, np.ndarray]:
     return out
 
 
-KERNEL_ZOOM = 4
+KERNEL_ZOOM = 6
 """Each kernel texel drawn as ``KERNEL_ZOOM`` x ``KERNEL_ZOOM`` pixels (nearest) in its picture."""
 
 
 def _unit(x: np.ndarray) -> np.ndarray:
-    """A kernel's red channel scaled to its maximum, enlarged ``KERNEL_ZOOM`` times."""
+    """A kernel's red channel scaled to its maximum, cropped to a square about the impulse that
+    holds its support (and 2 texels), enlarged ``KERNEL_ZOOM`` times."""
     g = np.nan_to_num(x[..., 0].astype(np.float64))
     g = g / g.max() if g.max() > 0 else g
+    c = g.shape[0] // 2
+    ys, xs = np.nonzero(g)
+    half = min(c, int(max(np.abs(ys - c).max(initial=0), np.abs(xs - c).max(initial=0))) + 2)
+    g = g[c - half:c + half + 1, c - half:c + half + 1]
     return np.kron(g, np.ones((KERNEL_ZOOM, KERNEL_ZOOM))).astype(np.float32)
 
 
@@ -330,6 +348,7 @@ def run(p: Params, machine: Machine, level: str, listener=None) -> FrameResult:
     frame = run_graph(graph, machine, level, asdict(p), images(p, ev), listener)
     frame.notes["bokeh"] = counters(frame, ev, machine, level)
     frame.notes["bokeh"]["edram"] = edram_footprint(ev, machine)
+    frame.notes["bokeh"]["edram_fp16_mrts_that_fit"] = fp16_targets_that_fit(p, machine)
     return frame
 
 
@@ -392,6 +411,16 @@ def edram_footprint(ev: Evaluation, machine: Machine) -> dict:
                         "bands": rop.predicated_tiles(t[0].width, t[0].height, [x.format for x in t],
                                                       tw, th, have)}
     return out
+
+
+def fp16_targets_that_fit(p: Params, machine: Machine) -> int | None:
+    """How many blur-buffer-sized A16B16G16R16F targets fit in EDRAM at once (None without
+    EDRAM): 640x360 takes 8 x 23 tiles at 32bpp, twice that at 64bpp, 368 of 2048: 5."""
+    if not machine.has_edram:
+        return None
+    bw, bh = variants.blur_size(p)
+    one = rop.edram_tiles(bw, bh, [F16], int(machine["edram_tile_w_px"]), int(machine["edram_tile_h_px"]))
+    return int(machine["edram_tiles"]) // one
 
 
 def metric(frame: FrameResult, name: str) -> float:

@@ -56,6 +56,32 @@ def test_a_module_adds_a_variant_in_one_line():
         bv.VARIANTS.pop(name, None)
 
 
+def test_draw_args_reach_the_draw_with_the_frames_buffers():
+    seen = []
+
+    def one_box(p):
+        (first, _) = bv.passes_of(replace(p, variant="box"))
+        viewport = lambda buffers: seen.append(sorted(buffers)) or None  # noqa: E731
+        return (replace(first, draw_args=(("viewport", viewport),)),)
+
+    try:
+        bv.variant("test_only_draw_args")(one_box)
+        ev = bokeh.evaluate_frame(bokeh.Params(variant="test_only_draw_args", **SMALL),
+                                  *bokeh._source(bokeh.Params(**SMALL)))
+        assert ev.blur_names == ("box_1",) and seen == [[bv.COC_COLOUR, bokeh.SCENE_COLOUR, bokeh.SCENE_DEPTH]]
+    finally:
+        bv.VARIANTS.pop("test_only_draw_args", None)
+
+
+def test_registered_by_name():
+    """Through the entry-point group (pyproject's ``bokeh = "passes.bokeh"``, once installed)."""
+    from gpusim import technique
+
+    tech = technique.get("bokeh")
+    assert tech.NAME == "bokeh" and [r.id for r in tech.ROWS] == [r.id for r in bokeh.ROWS]
+    assert technique.report_section(tech) is not None
+
+
 @pytest.mark.parametrize("mname", ["x360", "ps3"])
 @pytest.mark.parametrize("variant", BUILT)
 def test_every_variant_runs_on_both_machines(variant, mname):
@@ -163,6 +189,8 @@ def test_edram_footprint_of_the_mrts():
     assert e == {"targets": 2, "tiles": 2 * 2 * 2 * 6, "edram_tiles": 2048, "fits": True, "bands": 1,
                  "bytes": 48 * 5120, "edram_bytes": 10 * 2**20}
     assert frame("hex_mrt4", "ps3").notes["bokeh"]["edram"] == {}
+    assert frame("hex_mrt4", "x360").notes["bokeh"]["edram_fp16_mrts_that_fit"] == 2048 // 24
+    assert bokeh.fp16_targets_that_fit(bokeh.Params(), machine("x360")) == 5  # 640x360: 368 tiles each
 
 
 def test_run_by_file_writes_the_images(tmp_path, capsys):
@@ -196,3 +224,14 @@ def test_report_section_lists_every_variant_on_both_machines(tmp_path):
     assert md.count("x360: ") == md.count("ps3: ") == len(bv.VARIANTS)
     assert "2 fp16 MRTs take 48 of 2048 EDRAM tiles" in md
     assert (tmp_path / "bokeh_hex7_kernel_rhombus2.png").is_file()
+
+
+def test_every_built_in_scene_gives_nan_free_output():
+    """hex_mrt4 at a 160x90 source on every built-in scene (its own camera's lens)."""
+    from gpusim.scene.format import available_scenes
+
+    for scene in available_scenes():
+        p = bokeh.Params(variant="hex_mrt4", scene=scene, width=160, height=90, focus_m=1.0)
+        ev = bokeh.evaluate_frame(p, *bokeh._source(p))
+        for name in (bv.COC_COLOUR, bokeh.RESULT, bokeh.BLOOM_INPUT):
+            assert np.isfinite(ev.buffers[name]).all(), (scene, name)
