@@ -142,9 +142,9 @@ def test_the_rows_within_tolerance(row):
     the size but through the resolve rectangle's rounding)."""
     small = Row(row.id, {**row.params, "width": 640, "height": 360}, row.machine, row.metric, row.against)
     value, f = run_row(bokeh, small, machine("x360"), LEVEL)
-    published = {"bandwidth_bytes": 1.5, "taps": 1.0}[row.metric]
+    published = {"bandwidth_bytes": 1.5, "blur_taps": 1.0}[row.metric]
     assert abs(value - published) / published * 100 <= TOLERANCE_PCT, value
-    if row.metric == "taps":
+    if row.metric == "blur_taps":
         assert value == pytest.approx(16 / 17)  # 4 rays of r = 8 against 2 x (2r + 1)
     assert bokeh.metric_steps(f, row.metric)
 
