@@ -138,6 +138,10 @@ def _cmd_run(args) -> int:
         write_run(frame, out_dir)
         if rec is not None and rec.draws:
             write_issue_trace(rec, out_dir / f"{frame.technique}_issue.trace.json")
+        from gpusim.html_run import write_run_page
+        from gpusim.html_sources import shader_sources
+
+        write_run_page(frame, out_dir, shader_sources(tech, frame.listings))
     if args.json:
         print(json.dumps(frame.to_json(), indent=1))
         return 0
@@ -149,7 +153,7 @@ def _cmd_run(args) -> int:
 
     print(frame_table(frame))
     if out_dir is not None:
-        print(f"wrote images, draws.csv and the GPU trace (open it in ui.perfetto.dev) to {out_dir}")
+        print(f"wrote images, draws.csv, the GPU trace (open it in ui.perfetto.dev) and index.html to {out_dir}")
     return 0
 
 
