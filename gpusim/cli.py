@@ -60,9 +60,11 @@ def _cmd_reproduce(args) -> int:
         return _reproduce_levels(args)
     out_dir = _prepare_out(args.out) if args.out else None
     if out_dir is not None:
+        from gpusim.html_reproduce import write_reproduction_page
         from gpusim.report import write_report
 
-        write_report(out_dir, progress=not args.json)
+        write_reproduction_page(write_report(out_dir, progress=not args.json),
+                                not_set_up_rows(MAIN_LEVEL), out_dir)
     level = args.level or MAIN_LEVEL
     rows = predict_rows(level, keep_evaluations=out_dir is not None) + not_set_up_rows(level)
     if args.json:
@@ -75,7 +77,7 @@ def _cmd_reproduce(args) -> int:
     print(rows_table(rows))
     print(pointer_line(out=out_dir))
     if out_dir is not None:
-        print(f"wrote {out_dir / 'reproduction.md'} and {out_dir / 'reproduction.csv'}")
+        print(f"wrote {out_dir / 'reproduction.md'}, {out_dir / 'reproduction.csv'} and {out_dir / 'index.html'}")
     return 0
 
 
@@ -91,6 +93,10 @@ def _reproduce_levels(args) -> int:
     out_dir = _prepare_out(args.out) if args.out else None
     if out_dir is not None:
         by_level = write_report(out_dir, progress=not args.json, levels=levels)
+        from gpusim.html_reproduce import write_reproduction_page
+        from gpusim.reproduce import not_set_up_rows
+
+        write_reproduction_page(by_level, not_set_up_rows(MAIN_LEVEL), out_dir)
     else:
         by_level = timed_levels(levels)
     runs = [by_level[lv] for lv in levels]
@@ -99,8 +105,8 @@ def _reproduce_levels(args) -> int:
         return 0
     print("\n".join(levels_table(runs)))
     if out_dir is not None:
-        print(f"wrote {out_dir / 'reproduction.md'}, {out_dir / 'work_precision.png'} and "
-              f"{out_dir / 'reproduction.csv'}")
+        print(f"wrote {out_dir / 'reproduction.md'}, {out_dir / 'work_precision.png'}, "
+              f"{out_dir / 'reproduction.csv'} and {out_dir / 'index.html'}")
     return 0
 
 

@@ -14,7 +14,8 @@ table and image shown); the script adds what needs it:
   whose ``data-key`` is KEY (``#sort=TABLE.KEY-desc`` names the table's id), and
   ``&filter=TEXT`` / ``&NAME=VALUE`` set its text filter and menus;
 - every ``img`` gets ``data-natural-width`` once the page has loaded (0: it did not load), and
-  ``body`` gets ``data-ready``, so a test reading the page's DOM sees what the browser drew.
+  ``body`` gets ``data-ready`` and ``data-load-ms`` (ms from navigation to the load event), so a
+  test reading the page's DOM sees what the browser drew.
 """
 from __future__ import annotations
 
@@ -115,6 +116,7 @@ function setup(){
 function marked(){
   Array.prototype.forEach.call(document.images,function(im){
     im.setAttribute('data-natural-width',im.complete?im.naturalWidth:0);});
+  document.body.setAttribute('data-load-ms',Math.round(performance.now()));
   document.body.setAttribute('data-ready','1');}
 if(document.readyState==='loading')document.addEventListener('DOMContentLoaded',setup);else setup();
 if(document.readyState==='complete')marked();else window.addEventListener('load',marked);
