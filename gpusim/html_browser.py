@@ -44,7 +44,7 @@ class Opened:
 
 
 def open_page(page: Path, fragment: str = "", screenshot: Path | None = None,
-              window: tuple[int, int] = (1280, 1600), timeout_s: float = 60.0) -> Opened:
+              window: tuple[int, int] = (1280, 1000), timeout_s: float = 60.0) -> Opened:
     """Load ``page`` (a file) with ``#fragment`` in headless Chromium, once: its DOM after the
     load event and, with ``screenshot``, a PNG of the first ``window`` pixels."""
     exe = chromium_path()

@@ -42,7 +42,7 @@ th[aria-sort=ascending]::after{content:" \\25B2"}th[aria-sort=descending]::after
 .tl-row{display:flex;height:22px;margin:2px 0}
 .tl-label{font-size:11px;width:14em;flex:none;overflow:hidden;white-space:nowrap}
 .tl-bars{display:flex;flex:1;min-width:0}
-.tl-seg{height:100%;box-sizing:border-box;border-right:1px solid #fff;display:flex;flex:none;
+.tl-seg{height:100%;box-sizing:border-box;box-shadow:inset -1px 0 #fff;display:flex;flex:none;
   flex-direction:column;overflow:hidden}
 .tl-seg span{display:block}
 .legend span{display:inline-block;padding:0 .5em;margin-right:.4em;font-size:12px}
