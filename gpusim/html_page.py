@@ -12,7 +12,8 @@ table and image shown); the script adds what needs it:
 - the URL fragment, so a page can be opened sorted or filtered (a headless browser has no
   mouse): ``#sort=KEY-asc`` or ``#sort=KEY-desc`` sorts the first sortable table by the column
   whose ``data-key`` is KEY (``#sort=TABLE.KEY-desc`` names the table's id), and
-  ``&filter=TEXT`` / ``&NAME=VALUE`` set its text filter and menus;
+  ``&filter=TEXT`` / ``&NAME=VALUE`` set its text filter and menus, ``zoom=N`` widens the
+  timeline N times;
 - every ``img`` gets ``data-natural-width`` once the page has loaded (0: it did not load), and
   ``body`` gets ``data-ready`` and ``data-load-ms`` (ms from navigation to the load event), so a
   test reading the page's DOM sees what the browser drew.
@@ -112,6 +113,7 @@ function setup(){
       box.setAttribute('data-zoom',z);}
     Array.prototype.forEach.call(box.parentNode.querySelectorAll('button[data-zoom]'),function(b){
       b.addEventListener('click',function(){zoom(parseFloat(b.getAttribute('data-zoom')));});});
+    var zm=frag.match(/(?:^|&)zoom=([\d.]+)/);if(zm)zoom(parseFloat(zm[1]));
   });}
 function marked(){
   Array.prototype.forEach.call(document.images,function(im){

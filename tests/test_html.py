@@ -222,11 +222,13 @@ def _loaded(doc: _Dom) -> None:
 def test_run_pages_in_chromium(runs, browser, tmp_path):
     """Each page sorted by ms, largest first, through the fragment: one row per draw, the rows
     in that order (which differs from the frame's where the draws' costs are not already
-    descending), every image loaded, a screenshot."""
+    descending), every image loaded, a screenshot; one page's timeline zoomed."""
     reordered = 0
     for (t, m), d in runs.items():
         shot = tmp_path / f"{t}_{m}.png"
-        got = browser(d / "index.html", "sort=ms-desc", screenshot=shot)
+        zoom = (t, m) == ("ssao", "x360")  # one page also zoomed, through the fragment
+        got = browser(d / "index.html", "sort=ms-desc" + ("&zoom=4" if zoom else ""), screenshot=shot)
+        assert ('id="timeline" data-zoom="4"' in got.dom) == zoom, (t, m)
         doc = dom(got.dom)
         rows = doc.tables["draws"]
         assert len(rows) == _frame_steps(d), (t, m)
@@ -253,3 +255,19 @@ def test_reproduction_page_in_chromium(browser, tmp_path):
     _loaded(doc)
     assert shot.is_file() and shot.stat().st_size > 1000
     print(f"screenshot of the reproduction page: {shot}")
+
+
+def test_pages_read_as_plain_documents(runs, tmp_path):
+    """Without JavaScript a page is what its file holds: every row shown, in the records' order,
+    the images there; the sort, filter and zoom controls only appear when the script runs (the
+    CSS hides ``.js-only`` until the script marks the document). Chromium cannot dump a page's
+    DOM with scripts off, so this reads the file."""
+    page, by_level, not_set_up = _reproduction(tmp_path)
+    for text in (page.read_text(), (runs[("ssao", "x360")] / "index.html").read_text()):
+        doc = dom(text)
+        assert not any("hidden" in r[0] for rows in doc.tables.values() for r in rows)
+        assert ".js-only{display:none}.js .js-only{display:inline-block}" in text
+        assert text.count('<div class="controls js-only">') == text.count('class="controls')
+        assert all(i["src"] for i in doc.images)
+    rows = dom(page.read_text()).tables["rows"]
+    assert [r[1][0][1] for r in rows][:3] == [r.id for r in by_level["analytic"].rows][:3]
