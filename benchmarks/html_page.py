@@ -49,7 +49,7 @@ def main() -> None:
         wall_s.append(got.wall_s)
         start = got.dom.find('id="draws"')
         rows = got.dom.count("<tr", start, got.dom.find("</table>", start))
-    print(f"page: {page} {size / 1e6:.2f} MB ({size} bytes; bound {MAX_BYTES / 1e6:.0f} MB: "
+    print(f"page: {page} {size / 1e6:.2f} MB ({size} bytes; bound {MAX_BYTES / 2**20:.0f} MiB: "
           f"{'ok' if size < MAX_BYTES else 'OVER'}), {rows - 1} draw rows")
     print(f"load event in the page: best {min(load_ms)} ms, median {statistics.median(load_ms):.0f} ms "
           f"(bound {MAX_LOAD_S * 1000:.0f} ms: {'ok' if statistics.median(load_ms) < MAX_LOAD_S * 1000 else 'OVER'})")

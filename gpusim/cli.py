@@ -129,7 +129,14 @@ def _cmd_run(args) -> int:
     from gpusim.issue_trace import IssueRecorder, write_issue_trace
 
     rec = IssueRecorder() if out_dir is not None and args.level == "cycle" else None
-    kw = run_keywords(tech.run, rec)
+    listener, sources = rec, None
+    if out_dir is not None:  # the page shows each costed draw's shader source
+        from gpusim.cost.listen import Listeners
+        from gpusim.html_sources import ShaderSources
+
+        sources = ShaderSources()
+        listener = Listeners(rec, sources)
+    kw = run_keywords(tech.run, listener)
     with progress.shown():
         try:
             frame = tech.run(params, machine, args.level, **kw)
@@ -145,9 +152,8 @@ def _cmd_run(args) -> int:
         if rec is not None and rec.draws:
             write_issue_trace(rec, out_dir / f"{frame.technique}_issue.trace.json")
         from gpusim.html_run import write_run_page
-        from gpusim.html_sources import shader_sources
 
-        write_run_page(frame, out_dir, shader_sources(tech, frame.listings))
+        write_run_page(frame, out_dir, sources.for_listings(frame.listings))
     if args.json:
         print(json.dumps(frame.to_json(), indent=1))
         return 0

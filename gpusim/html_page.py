@@ -44,11 +44,12 @@ th[aria-sort=ascending]::after{content:" \\25B2"}th[aria-sort=descending]::after
 .tl-label{font-size:11px;width:14em;flex:none;overflow:hidden;white-space:nowrap}
 .tl-bars{display:flex;flex:1;min-width:0}
 .tl-seg{height:100%;box-sizing:border-box;box-shadow:inset -1px 0 #fff;display:flex;flex:none;
-  flex-direction:column;overflow:hidden}
-.tl-seg span{display:block}
+  overflow:hidden}
+.tl-seg span{display:block;height:100%}
 .legend span{display:inline-block;padding:0 .5em;margin-right:.4em;font-size:12px}
 figure{display:inline-block;margin:.4em .8em .4em 0;vertical-align:top}
 figure img{width:320px;height:auto;image-rendering:pixelated;border:1px solid #ccc}
+figure.wide img{width:auto;max-width:100%;image-rendering:auto}
 figcaption{font-size:12px}
 .side{display:flex;gap:1em;flex-wrap:wrap}.side>div{flex:1;min-width:28em}
 pre{background:#f7f7f7;padding:.5em;overflow-x:auto;font-size:12px;max-height:40em}
@@ -204,8 +205,11 @@ def png_data_uri(path: Path) -> str:
     return "data:image/png;base64," + base64.b64encode(Path(path).read_bytes()).decode("ascii")
 
 
-def figure(src: str, caption: str, alt: str | None = None) -> str:
-    return (f'<figure><img src="{esc(src)}" alt="{esc(alt or caption)}" loading="eager">'
+def figure(src: str, caption: str, alt: str | None = None, wide: bool = False) -> str:
+    """An image with its caption; ``wide``: at its own size up to the page's width (a plot, a
+    timeline), else scaled to a thumbnail row's width (a pass's output)."""
+    cls = ' class="wide"' if wide else ""
+    return (f'<figure{cls}><img src="{esc(src)}" alt="{esc(alt or caption)}" loading="eager">'
             f"<figcaption>{esc(caption)}</figcaption></figure>")
 
 

@@ -71,7 +71,7 @@ def reproduction_page(by_level: dict[str, LevelRun], not_set_up: list[RowResult]
         ["level", "published rows", "median |error| %", "max |error| %", "run time (s)"],
         [[run.level, len(run.errors), number(run.median_abs_error_pct, 3),
           number(run.max_abs_error_pct, 3), f"{run.run_s:.3f}"] for run in by_level.values()])
-    plots = "".join(figure(png_data_uri(out / name), caption) for name, caption in PLOTS
+    plots = "".join(figure(png_data_uri(out / name), caption, wide=True) for name, caption in PLOTS
                     if (out / name).is_file())
     n_rows = len({r[0] for r in rows})
     body = [f"<p>{n_rows} published rows ({len(not_set_up)} not set up yet) at "

@@ -47,13 +47,12 @@ def _draw_rows(frame: FrameResult) -> tuple[list[Column], list[list], list[dict]
     return cols, rows, data
 
 
-def _segment(width_pct: float, title: str, parts: list[tuple[float, str]], label: str = "") -> str:
+def _segment(width_pct: float, title: str, parts: list[tuple[float, str]]) -> str:
     """One bar of the timeline: ``parts`` (share of the bar, unit) side by side."""
     inner = "".join(f'<span style="flex:{share:.6f};background:{unit_colour(u)}" title="{esc(u)}">'
                     f"</span>" for share, u in parts if share > 0)
-    text = f'<em class="tl-text">{esc(label)}</em>' if label else ""
-    return (f'<div class="tl-seg" style="width:{width_pct:.6f}%;flex-direction:row" '
-            f'title="{esc(title)}">{inner}{text}</div>')
+    return f'<div class="tl-seg" style="width:{width_pct:.6f}%" title="{esc(title)}">{inner}</div>'
+
 
 
 def _step_parts(s) -> list[tuple[float, str]]:
@@ -113,7 +112,7 @@ def _timeline_images(frame: FrameResult, out: Path) -> str:
         stem = f"{frame.technique}_timeline_{name}"
         png = out / f"{stem}.png"
         if png.is_file():
-            parts.append(figure(png_data_uri(png), f"timeline {name}"))
+            parts.append(figure(png_data_uri(png), f"timeline {name}", wide=True))
         if (out / f"{stem}.trace.json").is_file():
             parts.append(f'<p><a href="{esc(stem)}.trace.json">{esc(stem)}.trace.json</a> '
                          f"(CPU/GPU timeline {esc(name)}: open it in ui.perfetto.dev)</p>")
@@ -161,12 +160,15 @@ def run_page(frame: FrameResult, out: Path, sources: dict[str, str] | None = Non
     kinds = sorted({d["kind"] for d in data})
     bottlenecks = sorted({d["bottleneck"] for d in data})
     trace = f"{frame.technique}_gpu.trace.json"
+    issue = f"{frame.technique}_issue.trace.json"
+    issue_link = (f'; the simulated issue: <a href="{esc(issue)}">{esc(issue)}</a>'
+                  if (out / issue).is_file() else "")
     params = plain_table(["parameter", "value"], [[k, v] for k, v in frame.params.items()])
     body = [
         f'<p><strong>{frame.total_ms:.4f} ms</strong> ({frame.total_clk} clk) in '
         f"{len(frame.passes)} passes, {len(rows)} draws and resolves, on {esc(frame.machine.name)} "
         f"at fidelity level {esc(frame.level)}. GPU trace: "
-        f'<a href="{esc(trace)}">{esc(trace)}</a> (open it in ui.perfetto.dev); '
+        f'<a href="{esc(trace)}">{esc(trace)}</a>{issue_link} (open in ui.perfetto.dev); '
         '<a href="draws.csv">draws.csv</a>, <a href="result.json">result.json</a>, '
         '<a href="config.json">config.json</a>, <a href="listings.txt">listings.txt</a>.</p>',
         "<h2>Timeline</h2>", timeline(frame), _timeline_images(frame, out),

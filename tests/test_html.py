@@ -122,6 +122,7 @@ def test_run_page_for_every_technique_and_machine(runs):
             assert img["src"].startswith("data:image/png;base64,"), (t, m)
             assert base64.b64decode(img["src"].split(",", 1)[1])[:8] == b"\x89PNG\r\n\x1a\n"
         assert "http://" not in page.replace("http://www.w3.org", "") and "https://" not in page
+        assert "does not hold this shader's source" not in page, (t, m)  # every listing's source
 
 
 def test_run_page_holds_timeline_listings_left_out_and_machine(runs):
@@ -136,6 +137,21 @@ def test_run_page_holds_timeline_listings_left_out_and_machine(runs):
     assert "tex_latency_clk" in page and "radius" in page
     images = [p for p in d.glob("ssao_*.png") if "timeline" not in p.name]
     assert len(dom(page).images) >= len(images) > 0
+
+
+def test_shader_sources_match_listings_by_their_draw():
+    from types import SimpleNamespace
+
+    from gpusim.html_sources import ShaderSources, listing_draw
+
+    def my_shader(sh):
+        return sh
+
+    heard = ShaderSources()
+    heard.on_draw(None, SimpleNamespace(draw=SimpleNamespace(name="blur_h", shader=my_shader)), None)
+    assert listing_draw("; blur_h  [xenos]  alu=3\n  exec 0") == "blur_h"
+    got = heard.for_listings({"pass_a": "; blur_h  [rsx]  passes=2", "pass_b": "; other  [rsx]"})
+    assert list(got) == ["pass_a"] and got["pass_a"].startswith("    def my_shader(sh):")
 
 
 def test_table_escapes_and_sorts_numbers_by_value():
