@@ -1,5 +1,6 @@
 """``gpusim reproduce --out DIR`` as one page, ``DIR/index.html``: every published row at every
-fidelity level, filterable by table, platform and level, with the report's two plots.
+fidelity level, filterable by table, platform and level, with the report's two plots and an
+inline SVG of predicted against published whose points name their rows.
 
 The page reads the records the report computed (each level's ``LevelRun``, the rows no
 technique sets up yet) and the PNGs ``report.write_report`` wrote (inlined as data URIs). One
@@ -8,9 +9,11 @@ for a released row its blind prediction and blind error. A view only: nothing he
 """
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 from gpusim.atomic import write_text
+from gpusim.levels import MAIN_LEVEL
 from gpusim.html_page import Column, esc, figure, number, page, plain_table, png_data_uri, table
 from gpusim.reproduce import LevelRun
 from gpusim.row_kinds import row_kind
@@ -52,6 +55,61 @@ def _row(r: RowResult, level: str) -> tuple[list, dict]:
     return cells, {"table": tbl, "platform": platform, "level": level}
 
 
+PLATFORM_COLOURS = {"x360": "#4e79a7", "ps3": "#e15759"}
+SCATTER_PX = (520, 400)
+SCATTER_MARGIN_PX = 48
+
+
+def scatter(rows: list[RowResult]) -> str:
+    """Predicted against published (ms), log-log, an inline SVG: one point per row with both
+    values (a range at its midpoint), coloured by platform, its id and figures in its tooltip;
+    the diagonal is a perfect prediction, the dashed lines +-10%."""
+    pts = [(r, _mid(r.published), r.predicted) for r in rows
+           if r.predicted is not None and _mid(r.published) is not None
+           and _mid(r.published) > 0 and r.predicted > 0]
+    if not pts:
+        return ""
+    vals = [v for _, a, b in pts for v in (a, b)]
+    lo, hi = math.log10(min(vals) / 1.5), math.log10(max(vals) * 1.5)
+    w, h = SCATTER_PX
+    m = SCATTER_MARGIN_PX
+
+    def x(v):
+        return m + (math.log10(v) - lo) / (hi - lo) * (w - 2 * m)
+
+    def y(v):
+        return h - m - (math.log10(v) - lo) / (hi - lo) * (h - 2 * m)
+
+    a, b = 10 ** lo, 10 ** hi
+    lines = [f'<line x1="{x(a):.1f}" y1="{y(a):.1f}" x2="{x(b):.1f}" y2="{y(b):.1f}" stroke="#888"/>']
+    for f in (0.9, 1.1):
+        lines.append(f'<line x1="{x(a):.1f}" y1="{y(a * f):.1f}" x2="{x(b / f if f > 1 else b):.1f}" '
+                     f'y2="{y(min(b, b * f)):.1f}" stroke="#bbb" stroke-dasharray="4 3"/>')
+    ticks = []
+    for e in range(math.ceil(lo), math.floor(hi) + 1):
+        v = 10.0 ** e
+        ticks.append(f'<text x="{x(v):.1f}" y="{h - m + 16}" text-anchor="middle">{v:g}</text>'
+                     f'<text x="{m - 6}" y="{y(v) + 4:.1f}" text-anchor="end">{v:g}</text>')
+    dots = []
+    for r, pub, pred in pts:
+        _, platform = row_parts(r.id)
+        err = "" if r.error_pct is None else f", error {r.error_pct:+.1f}%"
+        dots.append(f'<circle class="pt" data-row="{esc(r.id)}" cx="{x(pub):.1f}" cy="{y(pred):.1f}" '
+                    f'r="4" fill="{PLATFORM_COLOURS.get(platform, "#777")}" fill-opacity="0.8">'
+                    f"<title>{esc(r.id)}: published {esc(_fmt_pub(r.published))} ms, predicted "
+                    f"{pred:.4g} ms{err}</title></circle>")
+    legend = "".join(f'<circle cx="{m + 12}" cy="{m + 14 + 14 * k}" r="4" fill="{c}"/>'
+                     f'<text x="{m + 22}" y="{m + 18 + 14 * k}">{esc(p)}</text>'
+                     for k, (p, c) in enumerate(PLATFORM_COLOURS.items()))
+    return (f'<svg id="scatter" xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" '
+            f'viewBox="0 0 {w} {h}" font-size="11" role="img" aria-label="predicted against published">'
+            f'<rect x="{m}" y="{m}" width="{w - 2 * m}" height="{h - 2 * m}" fill="none" stroke="#ccc"/>'
+            + "".join(lines) + "".join(ticks) + "".join(dots) + legend
+            + f'<text x="{w / 2}" y="{h - 8}" text-anchor="middle">published (ms)</text>'
+            f'<text x="12" y="{h / 2}" text-anchor="middle" transform="rotate(-90 12 {h / 2})">'
+            f"predicted (ms)</text></svg>")
+
+
 def reproduction_page(by_level: dict[str, LevelRun], not_set_up: list[RowResult], out: Path) -> str:
     """The page's HTML: ``by_level`` the costed levels' rows and run times, ``not_set_up`` the
     published rows no technique covers (listed once, level ``-``), ``out`` where the plots are."""
@@ -74,6 +132,7 @@ def reproduction_page(by_level: dict[str, LevelRun], not_set_up: list[RowResult]
     plots = "".join(figure(png_data_uri(out / name), caption, wide=True) for name, caption in PLOTS
                     if (out / name).is_file())
     n_rows = len({r[0] for r in rows})
+    main = MAIN_LEVEL if MAIN_LEVEL in by_level else next(iter(by_level))
     body = [f"<p>{n_rows} published rows ({len(not_set_up)} not set up yet) at "
             f"{len(by_level)} fidelity levels ({esc(', '.join(by_level))}). Error: relative to the "
             "published number (0 inside a published range). Blind prediction: for a row whose "
@@ -81,6 +140,8 @@ def reproduction_page(by_level: dict[str, LevelRun], not_set_up: list[RowResult]
             'before the release. The full report: <a href="reproduction.md">reproduction.md</a>, '
             '<a href="reproduction.csv">reproduction.csv</a>.</p>',
             "<h2>Error per fidelity level</h2>", summary,
+            f"<h2>Predicted against published ({esc(main)})</h2>",
+            '<p class="muted">Hover a point for its row.</p>' + scatter(by_level[main].rows),
             "<h2>Plots</h2>", plots or '<p class="muted">No plots were written.</p>',
             "<h2>Every row at every level</h2>",
             table(ROWS_TABLE_ID, COLUMNS, rows, data, filters)]

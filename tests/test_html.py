@@ -174,6 +174,9 @@ def test_reproduction_page_lists_every_row_at_every_level(tmp_path):
     assert len(mine) == 1 and float(mine[0][1][7][0]["data-v"]) == pytest.approx(first.predicted)
     assert len(doc.images) == 2 and all(i["src"].startswith("data:image/png") for i in doc.images)
     text = page.read_text()
+    both = [r for r in by_level["vector"].rows if r.predicted and r.published is not None]
+    assert text.count('<circle class="pt"') == len(both) > 0
+    assert f'data-row="{both[0].id}"' in text
     for name in ("table", "platform", "level"):
         assert f'<select name="{name}" data-filter-for="rows">' in text
 
