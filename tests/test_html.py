@@ -28,7 +28,6 @@ MACHINES = ("x360", "ps3")
 NOT_ON = {("depth_restore", "ps3"), ("msaa_resolve", "x360")}  # the technique refuses the machine
 RUNS = [(t, m) for t in TECHNIQUES for m in MACHINES if (t, m) not in NOT_ON]
 SIZE = ("--set", "width=160", "--set", "height=96")
-PASSES = Path(__file__).resolve().parent.parent / "passes"
 
 
 class _Dom(HTMLParser):
@@ -92,7 +91,7 @@ def _runs_dir(root: str) -> dict[tuple[str, str], Path]:
     out = {}
     for t, m in RUNS:
         d = Path(root) / f"{t}_{m}"
-        assert main(["run", str(PASSES / f"{t}.py"), "--machine", m, *SIZE, "--out", str(d)]) == 0
+        assert main(["run", t, "--machine", m, *SIZE, "--out", str(d)]) == 0
         out[(t, m)] = d
     return out
 
