@@ -15,6 +15,7 @@ from pathlib import Path
 from gpusim.atomic import write_text
 from gpusim.levels import MAIN_LEVEL
 from gpusim.html_page import Column, esc, figure, number, page, plain_table, png_data_uri, table
+from gpusim.published import unit_of
 from gpusim.reproduce import LevelRun
 from gpusim.row_kinds import row_kind
 from gpusim.rows import RowResult
@@ -61,7 +62,7 @@ SCATTER_MARGIN_PX = 48
 
 
 def scatter(rows: list[RowResult]) -> str:
-    """Predicted against published (ms), log-log, an inline SVG: one point per row with both
+    """Predicted against published, log-log, an inline SVG: one point per row with both
     values (a range at its midpoint), coloured by platform, its id and figures in its tooltip;
     the diagonal is a perfect prediction, the dashed lines +-10%."""
     pts = [(r, _mid(r.published), r.predicted) for r in rows
@@ -93,11 +94,12 @@ def scatter(rows: list[RowResult]) -> str:
     dots = []
     for r, pub, pred in pts:
         _, platform = row_parts(r.id)
+        unit = unit_of(r.id)
         err = "" if r.error_pct is None else f", error {r.error_pct:+.1f}%"
         dots.append(f'<circle class="pt" data-row="{esc(r.id)}" cx="{x(pub):.1f}" cy="{y(pred):.1f}" '
                     f'r="4" fill="{PLATFORM_COLOURS.get(platform, "#777")}" fill-opacity="0.8">'
-                    f"<title>{esc(r.id)}: published {esc(_fmt_pub(r.published))} ms, predicted "
-                    f"{pred:.4g} ms{err}</title></circle>")
+                    f"<title>{esc(r.id)}: published {esc(_fmt_pub(r.published))} {esc(unit)}, "
+                    f"predicted {pred:.4g} {esc(unit)}{err}</title></circle>")
     legend = "".join(f'<circle cx="{m + 12}" cy="{m + 14 + 14 * k}" r="4" fill="{c}"/>'
                      f'<text x="{m + 22}" y="{m + 18 + 14 * k}">{esc(p)}</text>'
                      for k, (p, c) in enumerate(PLATFORM_COLOURS.items()))
@@ -105,9 +107,9 @@ def scatter(rows: list[RowResult]) -> str:
             f'viewBox="0 0 {w} {h}" font-size="11" role="img" aria-label="predicted against published">'
             f'<rect x="{m}" y="{m}" width="{w - 2 * m}" height="{h - 2 * m}" fill="none" stroke="#ccc"/>'
             + "".join(lines) + "".join(ticks) + "".join(dots) + legend
-            + f'<text x="{w / 2}" y="{h - 8}" text-anchor="middle">published (ms)</text>'
+            + f'<text x="{w / 2}" y="{h - 8}" text-anchor="middle">published (each row in its unit: ms or a ratio)</text>'
             f'<text x="12" y="{h / 2}" text-anchor="middle" transform="rotate(-90 12 {h / 2})">'
-            f"predicted (ms)</text></svg>")
+            f"predicted</text></svg>")
 
 
 def reproduction_page(by_level: dict[str, LevelRun], not_set_up: list[RowResult], out: Path) -> str:
