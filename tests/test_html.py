@@ -5,7 +5,8 @@ screenshot is saved into the test's output folder.
 
 The browser tests skip when no Chromium is installed, unless ``GPUSIM_REQUIRE_BROWSER=1`` (set
 by ``.ci/run``, which installs it) makes that a failure. Every run is small (160x96) and made
-once, in-process, shared by the tests of this module (one xdist group).
+once, in-process, shared by the tests of this module (one xdist group); every registered
+technique is run on both machines, less the two a technique refuses (``NOT_ON``).
 """
 from __future__ import annotations
 
@@ -23,11 +24,26 @@ from gpusim.html_page import Column, esc, table
 
 pytestmark = pytest.mark.xdist_group("html")
 
-TECHNIQUES = ("ssao_blur", "ssao", "tiled_deferred", "depth_restore", "msaa_resolve", "reverse_hiz")
 MACHINES = ("x360", "ps3")
 NOT_ON = {("depth_restore", "ps3"), ("msaa_resolve", "x360")}  # the technique refuses the machine
-RUNS = [(t, m) for t in TECHNIQUES for m in MACHINES if (t, m) not in NOT_ON]
-SIZE = ("--set", "width=160", "--set", "height=96")
+SIZE = {"width": 160, "height": 96}
+
+
+def _runs_list() -> list[tuple[str, str]]:
+    """Every registered (built-in) technique on each machine that takes it."""
+    from gpusim import technique
+
+    return [(t, m) for t in technique.names() for m in MACHINES if (t, m) not in NOT_ON]
+
+
+def _size_sets(name: str) -> list[str]:
+    """``--set`` a small frame, for the size parameters the technique has."""
+    import dataclasses
+
+    from gpusim import technique
+
+    fields = {f.name for f in dataclasses.fields(technique.get(name).Params)}
+    return [a for k, v in SIZE.items() if k in fields for a in ("--set", f"{k}={v}")]
 
 
 class _Dom(HTMLParser):
@@ -89,9 +105,9 @@ def column(rows: list, index: int) -> list[float]:
 @lru_cache(maxsize=None)
 def _runs_dir(root: str) -> dict[tuple[str, str], Path]:
     out = {}
-    for t, m in RUNS:
+    for t, m in _runs_list():
         d = Path(root) / f"{t}_{m}"
-        assert main(["run", t, "--machine", m, *SIZE, "--out", str(d)]) == 0
+        assert main(["run", t, "--machine", m, *_size_sets(t), "--out", str(d)]) == 0, (t, m)
         out[(t, m)] = d
     return out
 
@@ -99,7 +115,9 @@ def _runs_dir(root: str) -> dict[tuple[str, str], Path]:
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory) -> dict[tuple[str, str], Path]:
     """Every built-in technique on each machine that takes it, run once with ``--out``."""
-    return _runs_dir(str(tmp_path_factory.mktemp("html_runs")))
+    got = _runs_dir(str(tmp_path_factory.mktemp("html_runs")))
+    assert {t for t, _ in got} >= {"ssao", "ssao_blur", "tiled_deferred"}
+    return got
 
 
 def _frame_steps(d: Path) -> int:
