@@ -87,10 +87,10 @@ def timeline(frame: FrameResult) -> str:
     used = sorted({u for s in frame.steps for _, u in _step_parts(s)}
                   | {p.bottleneck.split(":", 1)[-1] for p in frame.passes})
     legend = "".join(f'<span style="background:{unit_colour(u)}">{esc(u)}</span>' for u in used)
-    return (f'<div class="controls js-only">zoom <button data-zoom="2">+</button>'
-            f'<button data-zoom="0.5">-</button><button data-zoom="0">1:1</button></div>'
-            f'<div class="tl-box" id="timeline"><div class="tl">'
-            f'<div class="tl-row"><div class="tl-label">passes</div><div class="tl-bars">'
+    return ('<div class="controls js-only">zoom <button data-zoom="2">+</button>'
+            '<button data-zoom="0.5">-</button><button data-zoom="0">1:1</button></div>'
+            '<div class="tl-box" id="timeline"><div class="tl">'
+            '<div class="tl-row"><div class="tl-label">passes</div><div class="tl-bars">'
             + "".join(passes) + '</div></div><div class="tl-row"><div class="tl-label">draws and '
             'resolves</div><div class="tl-bars">' + "".join(steps) + "</div></div></div></div>"
             f'<p class="legend">{legend} <span class="muted">bar width: clocks; a step\'s bar: '
