@@ -60,9 +60,11 @@ def _cmd_reproduce(args) -> int:
         return _reproduce_levels(args)
     out_dir = _prepare_out(args.out) if args.out else None
     if out_dir is not None:
+        from gpusim.html_reproduce import write_reproduction_page
         from gpusim.report import write_report
 
-        write_report(out_dir, progress=not args.json)
+        write_reproduction_page(write_report(out_dir, progress=not args.json),
+                                not_set_up_rows(MAIN_LEVEL), out_dir)
     level = args.level or MAIN_LEVEL
     rows = predict_rows(level, keep_evaluations=out_dir is not None) + not_set_up_rows(level)
     if args.json:
@@ -75,7 +77,7 @@ def _cmd_reproduce(args) -> int:
     print(rows_table(rows))
     print(pointer_line(out=out_dir))
     if out_dir is not None:
-        print(f"wrote {out_dir / 'reproduction.md'} and {out_dir / 'reproduction.csv'}")
+        print(f"wrote {out_dir / 'reproduction.md'}, {out_dir / 'reproduction.csv'} and {out_dir / 'index.html'}")
     return 0
 
 
@@ -91,6 +93,10 @@ def _reproduce_levels(args) -> int:
     out_dir = _prepare_out(args.out) if args.out else None
     if out_dir is not None:
         by_level = write_report(out_dir, progress=not args.json, levels=levels)
+        from gpusim.html_reproduce import write_reproduction_page
+        from gpusim.reproduce import not_set_up_rows
+
+        write_reproduction_page(by_level, not_set_up_rows(MAIN_LEVEL), out_dir)
     else:
         by_level = timed_levels(levels)
     runs = [by_level[lv] for lv in levels]
@@ -99,8 +105,8 @@ def _reproduce_levels(args) -> int:
         return 0
     print("\n".join(levels_table(runs)))
     if out_dir is not None:
-        print(f"wrote {out_dir / 'reproduction.md'}, {out_dir / 'work_precision.png'} and "
-              f"{out_dir / 'reproduction.csv'}")
+        print(f"wrote {out_dir / 'reproduction.md'}, {out_dir / 'work_precision.png'}, "
+              f"{out_dir / 'reproduction.csv'} and {out_dir / 'index.html'}")
     return 0
 
 
@@ -123,7 +129,14 @@ def _cmd_run(args) -> int:
     from gpusim.issue_trace import IssueRecorder, write_issue_trace
 
     rec = IssueRecorder() if out_dir is not None and args.level == "cycle" else None
-    kw = run_keywords(tech.run, rec)
+    listener, sources = rec, None
+    if out_dir is not None:  # the page shows each costed draw's shader source
+        from gpusim.cost.listen import Listeners
+        from gpusim.html_sources import ShaderSources
+
+        sources = ShaderSources()
+        listener = Listeners(rec, sources)
+    kw = run_keywords(tech.run, listener)
     with progress.shown():
         try:
             frame = tech.run(params, machine, args.level, **kw)
@@ -138,6 +151,9 @@ def _cmd_run(args) -> int:
         write_run(frame, out_dir)
         if rec is not None and rec.draws:
             write_issue_trace(rec, out_dir / f"{frame.technique}_issue.trace.json")
+        from gpusim.html_run import write_run_page
+
+        write_run_page(frame, out_dir, sources.for_listings(frame.listings))
     if args.json:
         print(json.dumps(frame.to_json(), indent=1))
         return 0
@@ -149,7 +165,7 @@ def _cmd_run(args) -> int:
 
     print(frame_table(frame))
     if out_dir is not None:
-        print(f"wrote images, draws.csv and the GPU trace (open it in ui.perfetto.dev) to {out_dir}")
+        print(f"wrote images, draws.csv, the GPU trace (open it in ui.perfetto.dev) and index.html to {out_dir}")
     return 0
 
 
