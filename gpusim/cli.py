@@ -58,7 +58,7 @@ def _cmd_reproduce(args) -> int:
 
     if args.levels is not None:
         return _reproduce_levels(args)
-    out_dir = _prepare_out(args.out) if args.out else None
+    out_dir = _prepare_out(args.out) if args.out is not None else None
     if out_dir is not None:
         from gpusim.report import write_report
 
@@ -88,7 +88,7 @@ def _reproduce_levels(args) -> int:
     if args.level is not None:
         raise GpusimError("reproduce: give --level or --levels, not both")
     levels = parse_levels(args.levels)
-    out_dir = _prepare_out(args.out) if args.out else None
+    out_dir = _prepare_out(args.out) if args.out is not None else None
     if out_dir is not None:
         by_level = write_report(out_dir, progress=not args.json, levels=levels)
     else:
@@ -118,7 +118,7 @@ def _cmd_run(args) -> int:
     from gpusim import budget
 
     budget.check(tech, params)
-    out_dir = _prepare_out(args.out) if args.out else None
+    out_dir = _prepare_out(args.out) if args.out is not None else None
     from gpusim.cost.listen import run_keywords
     from gpusim.issue_trace import IssueRecorder, write_issue_trace
 

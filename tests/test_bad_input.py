@@ -1,0 +1,271 @@
+"""The bad-input catalogue: every input gpusim must refuse, refused the same way.
+
+Each case is a command line (and the files it names) that must end with exit status 2, exactly
+one line ``gpusim: ...`` on stderr, no traceback, and no output left half-written: an ``--out``
+folder or results file that did not exist is still absent, or holds no temporary file. Cases run
+in-process through ``gpusim.cli.main`` (fast); three run as real subprocesses to prove that no
+traceback reaches a terminal.
+"""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from gpusim.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+
+MACHINE_HEAD = 'format_version = 1\nbase = "x360"\nname = "mine"\n'
+CONST = '[constants.clock_mhz]\nvalue = {v}\nunit = "MHz"\nsource = "[D] test"\n'
+SCENE_HEAD = 'format_version = 1\nname = "s"\n'
+CAMERA = ('[camera]\nposition = [0, 1, 5]\ntarget = [0, 1, 0]\nup = [0, 1, 0]\nfov_y_deg = {fov}\n'
+          'near = {near}\nfar = {far}\nwidth = {w}\nheight = 36\n')
+SPEC_HEAD = 'technique = "ssao_blur"\nmachine = "x360"\nlevel = "vector"\n'
+TECH_OK = ('from dataclasses import dataclass\nNAME = "t"\n@dataclass(frozen=True)\n'
+           'class Params:\n    width: int = 4\n')
+
+
+def camera(fov=60, near=0.1, far=100, w=64) -> str:
+    return SCENE_HEAD + CAMERA.format(fov=fov, near=near, far=far, w=w)
+
+
+def run_tech(path: str, *more: str) -> list[str]:
+    return ["run", path, "--machine", "x360", *more]
+
+
+def ssao(*sets: str) -> list[str]:
+    return ["run", "ssao", "--machine", "x360", *[a for s in sets for a in ("--set", s)]]
+
+
+def blur(*sets: str) -> list[str]:
+    return ["run", "ssao_blur", "--machine", "x360", *[a for s in sets for a in ("--set", s)]]
+
+
+# name -> (files to write {relative name: text or bytes}, argv with {d} for the case's folder)
+CASES: dict[str, tuple[dict, list[str]]] = {
+    # --- the command line ------------------------------------------------------------------
+    "no_command": ({}, []),
+    "unknown_command": ({}, ["frobnicate"]),
+    "unknown_option": ({}, ["run", "ssao", "--machine", "x360", "--frob"]),
+    "unknown_technique": ({}, ["run", "no_such_technique", "--machine", "x360"]),
+    "empty_technique": ({}, ["run", "", "--machine", "x360"]),
+    "missing_machine": ({}, ["run", "ssao"]),
+    "unknown_machine": ({}, ["run", "ssao", "--machine", "x361"]),
+    "empty_machine": ({}, ["run", "ssao", "--machine", ""]),
+    "unknown_level": ({}, ["run", "ssao", "--machine", "x360", "--level", "exact"]),
+    "unknown_parameter": ({}, ssao("no_such=1")),
+    "set_without_equals": ({}, ssao("width")),
+    "set_empty_key": ({}, ssao("=3")),
+    "set_blank_key": ({}, ssao("  =3")),
+    "int_not_a_number": ({}, ssao("width=abc")),
+    "int_given_float": ({}, ssao("width=1.5")),
+    "int_negative": ({}, ssao("width=-1")),
+    "int_huge": ({}, ssao("width=99999999999999999999")),
+    "int_underscore": ({}, ssao("width=1_0")),
+    "int_non_ascii_digit": ({}, ssao("width=\u0663")),
+    "int_empty": ({}, ssao("width=")),
+    "float_nan": ({}, ssao("radius=nan")),
+    "float_inf": ({}, ssao("radius=inf")),
+    "float_minus_inf": ({}, ssao("radius=-inf")),
+    "float_overflow": ({}, ssao("radius=1e400")),
+    "float_zero_below_min": ({}, ssao("radius=0")),
+    "float_negative": ({}, ssao("radius=-0.5")),
+    "float_huge": ({}, ssao("radius=1e300")),
+    "bool_not_a_bool": ({}, ssao("enabled=maybe")),
+    "choice_unknown": ({}, blur("variant=gauss7")),
+    "choice_wrong_case": ({}, blur("variant=GAUSS9_POINT")),
+    "samples_below_min": ({}, ssao("samples=1")),
+    "unknown_scene": ({}, ssao("scene=no_such_scene")),
+    "scene_is_a_folder": ({"scenes/x.txt": ""}, ssao("scene={d}/scenes")),
+    "scene_file_missing": ({}, ssao("scene={d}/missing.toml")),
+    "machine_set_not_a_number": ({}, ssao("machine.clock_mhz=fast")),
+    "machine_set_nan": ({}, ssao("machine.clock_mhz=nan")),
+    "machine_set_inf": ({}, ssao("machine.clock_mhz=inf")),
+    "machine_set_negative": ({}, ssao("machine.clock_mhz=-500")),
+    "machine_set_zero": ({}, ssao("machine.clock_mhz=0")),
+    "machine_set_unknown_key": ({}, ssao("machine.no_such_constant=1")),
+    "machine_set_empty_key": ({}, ssao("machine.=1")),
+    "out_empty": ({}, ssao("width=8") + ["--out", ""]),
+    "out_is_a_file": ({"taken": "x"}, ssao() + ["--out", "{d}/taken"]),
+    "out_under_a_file": ({"taken": "x"}, ssao() + ["--out", "{d}/taken/sub"]),
+    "reproduce_unknown_level": ({}, ["reproduce", "--level", "exact"]),
+    "reproduce_unknown_levels": ({}, ["reproduce", "--levels", "vector,exact"]),
+    "reproduce_level_and_levels": ({}, ["reproduce", "--level", "vector", "--levels", "all"]),
+    "reproduce_out_is_a_file": ({"taken": "x"}, ["reproduce", "--out", "{d}/taken"]),
+    "list_unknown_technique": ({}, ["list", "no_such_technique"]),
+    "render_unknown_scene": ({}, ["render", "no_such_scene", "--out", "{d}/out"]),
+    "render_width_zero": ({}, ["render", "boxes", "--width", "0", "--out", "{d}/out"]),
+    "render_width_negative": ({}, ["render", "boxes", "--width", "-4", "--out", "{d}/out"]),
+    "render_width_huge": ({}, ["render", "boxes", "--width", "100000", "--out", "{d}/out"]),
+    "render_width_not_int": ({}, ["render", "boxes", "--width", "wide", "--out", "{d}/out"]),
+    "calibrate_unknown_level": ({}, ["calibrate", "--level", "exact"]),
+    "plot_results_missing": ({}, ["plot", "{d}/none.csv", "--x", "width", "--out", "{d}/p.png"]),
+    "plot_results_folder": ({"res/x": ""}, ["plot", "{d}/res", "--x", "width", "--out", "{d}/p.png"]),
+    # --- machine files ---------------------------------------------------------------------
+    "machine_file_missing": ({}, ["run", "ssao", "--machine", "{d}/none.toml"]),
+    "machine_file_folder": ({"m.toml/x": ""}, ["run", "ssao", "--machine", "{d}/m.toml"]),
+    "machine_file_malformed": ({"m.toml": "format_version = = 1\n"},
+                               ["run", "ssao", "--machine", "{d}/m.toml"]),
+    "machine_file_duplicate_key": ({"m.toml": MACHINE_HEAD + 'name = "again"\n'},
+                                   ["run", "ssao", "--machine", "{d}/m.toml"]),
+    "machine_file_unknown_base": ({"m.toml": 'format_version = 1\nbase = "x720"\nname = "m"\n'},
+                                  ["run", "ssao", "--machine", "{d}/m.toml"]),
+    "machine_file_unknown_constant": ({"m.toml": MACHINE_HEAD + '[constants.warp_speed]\nvalue = 1\n'
+                                       'unit = "MHz"\nsource = "[D] test"\n'},
+                                      ["run", "ssao", "--machine", "{d}/m.toml"]),
+    "machine_file_string_value": ({"m.toml": MACHINE_HEAD + CONST.format(v='"fast"')},
+                                  ["run", "ssao", "--machine", "{d}/m.toml"]),
+    "machine_file_nan": ({"m.toml": MACHINE_HEAD + CONST.format(v="nan")},
+                         ["run", "ssao", "--machine", "{d}/m.toml"]),
+    "machine_file_inf": ({"m.toml": MACHINE_HEAD + CONST.format(v="inf")},
+                         ["run", "ssao", "--machine", "{d}/m.toml"]),
+    "machine_file_negative": ({"m.toml": MACHINE_HEAD + CONST.format(v="-500")},
+                              ["run", "ssao", "--machine", "{d}/m.toml"]),
+    "machine_file_zero": ({"m.toml": MACHINE_HEAD + CONST.format(v="0")},
+                          ["run", "ssao", "--machine", "{d}/m.toml"]),
+    "machine_file_no_source": ({"m.toml": MACHINE_HEAD + '[constants.clock_mhz]\nvalue = 400\n'
+                                'unit = "MHz"\n'},
+                               ["run", "ssao", "--machine", "{d}/m.toml"]),
+    "machine_file_wrong_unit": ({"m.toml": MACHINE_HEAD + '[constants.clock_mhz]\nvalue = 400\n'
+                                 'unit = "furlongs"\nsource = "[D] test"\n'},
+                                ["run", "ssao", "--machine", "{d}/m.toml"]),
+    "machine_file_empty_key": ({"m.toml": MACHINE_HEAD + '[constants.""]\nvalue = 1\n'
+                                'unit = "MHz"\nsource = "[D] test"\n'},
+                               ["run", "ssao", "--machine", "{d}/m.toml"]),
+    "machine_file_not_utf8": ({"m.toml": b"name = \"\xff\xfe\"\n"},
+                              ["run", "ssao", "--machine", "{d}/m.toml"]),
+    "machine_file_empty": ({"m.toml": ""}, ["run", "ssao", "--machine", "{d}/m.toml"]),
+    # --- scene files -----------------------------------------------------------------------
+    "scene_malformed": ({"s.toml": "[camera\n"}, ["render", "{d}/s.toml", "--out", "{d}/out"]),
+    "scene_empty": ({"s.toml": ""}, ["render", "{d}/s.toml", "--out", "{d}/out"]),
+    "scene_duplicate_key": ({"s.toml": camera() + "near = 0.2\n"},
+                            ["render", "{d}/s.toml", "--out", "{d}/out"]),
+    "scene_near_equals_far": ({"s.toml": camera(near=5, far=5)},
+                              ["render", "{d}/s.toml", "--out", "{d}/out"]),
+    "scene_near_beyond_far": ({"s.toml": camera(near=50, far=5)},
+                              ["render", "{d}/s.toml", "--out", "{d}/out"]),
+    "scene_near_zero": ({"s.toml": camera(near=0)}, ["render", "{d}/s.toml", "--out", "{d}/out"]),
+    "scene_near_nan": ({"s.toml": camera(near="nan")},
+                       ["render", "{d}/s.toml", "--out", "{d}/out"]),
+    "scene_far_inf": ({"s.toml": camera(far="inf")},
+                      ["render", "{d}/s.toml", "--out", "{d}/out"]),
+    "scene_near_string": ({"s.toml": camera(near='"close"')},
+                          ["render", "{d}/s.toml", "--out", "{d}/out"]),
+    "scene_fov_negative": ({"s.toml": camera(fov=-60)},
+                           ["render", "{d}/s.toml", "--out", "{d}/out"]),
+    "scene_width_zero": ({"s.toml": camera(w=0)}, ["render", "{d}/s.toml", "--out", "{d}/out"]),
+    "scene_width_huge": ({"s.toml": camera(w=10 ** 6)},
+                         ["render", "{d}/s.toml", "--out", "{d}/out"]),
+    "scene_unknown_object": ({"s.toml": camera() + '[[object]]\ntype = "teapot"\nmaterial = 0\n'},
+                             ["render", "{d}/s.toml", "--out", "{d}/out"]),
+    "scene_unknown_camera_key": ({"s.toml": camera() + "zoom = 2\n"},
+                                 ["render", "{d}/s.toml", "--out", "{d}/out"]),
+    "scene_huge_coordinate": ({"s.toml": camera() + '[[object]]\ntype = "box"\n'
+                               'center = [1e30, 0, 0]\nsize = [1, 1, 1]\nmaterial = 0\n'},
+                              ["render", "{d}/s.toml", "--out", "{d}/out"]),
+    "scene_file_for_technique_malformed": ({"s.toml": "[camera\n"}, ssao("scene={d}/s.toml")),
+    # --- sweep specs -----------------------------------------------------------------------
+    "spec_missing": ({}, ["sweep", "{d}/none.toml", "--out", "{d}/r.csv", "--workers", "1"]),
+    "spec_folder": ({"sp.toml/x": ""}, ["sweep", "{d}/sp.toml", "--out", "{d}/r.csv"]),
+    "spec_malformed": ({"sp.toml": "technique = \n"}, ["sweep", "{d}/sp.toml", "--out", "{d}/r.csv"]),
+    "spec_duplicate_key": ({"sp.toml": SPEC_HEAD + 'machine = "ps3"\n'},
+                           ["sweep", "{d}/sp.toml", "--out", "{d}/r.csv"]),
+    "spec_unknown_technique": ({"sp.toml": 'technique = "nope"\nmachine = "x360"\n'},
+                               ["sweep", "{d}/sp.toml", "--out", "{d}/r.csv"]),
+    "spec_unknown_top_key": ({"sp.toml": SPEC_HEAD + "colour = 1\n"},
+                             ["sweep", "{d}/sp.toml", "--out", "{d}/r.csv"]),
+    "spec_unknown_param": ({"sp.toml": SPEC_HEAD + "[params]\nno_such = [1, 2]\n"},
+                           ["sweep", "{d}/sp.toml", "--out", "{d}/r.csv"]),
+    "spec_value_wrong_type": ({"sp.toml": SPEC_HEAD + '[params]\nwidth = ["wide"]\n'},
+                              ["sweep", "{d}/sp.toml", "--out", "{d}/r.csv"]),
+    "spec_value_nan": ({"sp.toml": SPEC_HEAD + "[params]\nwidth = { start = nan, stop = 9 }\n"},
+                       ["sweep", "{d}/sp.toml", "--out", "{d}/r.csv"]),
+    "spec_step_zero": ({"sp.toml": SPEC_HEAD + "[params]\nwidth = { start = 1, stop = 9, step = 0 }\n"},
+                       ["sweep", "{d}/sp.toml", "--out", "{d}/r.csv"]),
+    "spec_empty_axis": ({"sp.toml": SPEC_HEAD + "[params]\nwidth = []\n"},
+                        ["sweep", "{d}/sp.toml", "--out", "{d}/r.csv"]),
+    "spec_huge_axis": ({"sp.toml": SPEC_HEAD + "[params]\nseed = { start = 0, stop = 1e12 }\n"},
+                       ["sweep", "{d}/sp.toml", "--out", "{d}/r.csv"]),
+    "spec_unknown_machine": ({"sp.toml": 'technique = "ssao_blur"\nmachine = "x720"\n'},
+                             ["sweep", "{d}/sp.toml", "--out", "{d}/r.csv"]),
+    "spec_unknown_level": ({"sp.toml": 'technique = "ssao_blur"\nmachine = "x360"\nlevel = "exact"\n'},
+                           ["sweep", "{d}/sp.toml", "--out", "{d}/r.csv"]),
+    "spec_empty_key": ({"sp.toml": SPEC_HEAD + '[params]\n"" = [1]\n'},
+                       ["sweep", "{d}/sp.toml", "--out", "{d}/r.csv"]),
+    "sweep_workers_zero": ({"sp.toml": SPEC_HEAD},
+                           ["sweep", "{d}/sp.toml", "--out", "{d}/r.csv", "--workers", "0"]),
+    "sweep_workers_negative": ({"sp.toml": SPEC_HEAD},
+                               ["sweep", "{d}/sp.toml", "--out", "{d}/r.csv", "--workers", "-2"]),
+    "sweep_out_is_a_folder": ({"sp.toml": SPEC_HEAD, "r.csv/x": ""},
+                              ["sweep", "{d}/sp.toml", "--out", "{d}/r.csv", "--workers", "1"]),
+    "sweep_out_unknown_suffix": ({"sp.toml": SPEC_HEAD},
+                                 ["sweep", "{d}/sp.toml", "--out", "{d}/r.xlsx", "--workers", "1"]),
+    # --- technique files -------------------------------------------------------------------
+    "tech_file_missing": ({}, run_tech("{d}/none.py")),
+    "tech_file_folder": ({"t.py/x": ""}, run_tech("{d}/t.py")),
+    "tech_file_raises_on_import": ({"t.py": "raise RuntimeError('boom')\n"}, run_tech("{d}/t.py")),
+    "tech_file_exits_on_import": ({"t.py": "import sys\nsys.exit(3)\n"}, run_tech("{d}/t.py")),
+    "tech_file_syntax_error": ({"t.py": "def run(:\n"}, run_tech("{d}/t.py")),
+    "tech_file_empty": ({"t.py": ""}, run_tech("{d}/t.py")),
+    "tech_file_no_run": ({"t.py": TECH_OK}, run_tech("{d}/t.py")),
+    "tech_file_bad_name": ({"t.py": TECH_OK.replace('"t"', '"no spaces allowed"')
+                            + "def run(p, machine, level, listener=None):\n    pass\n"},
+                           run_tech("{d}/t.py")),
+    "tech_file_params_not_frozen": ({"t.py": TECH_OK.replace("(frozen=True)", "")
+                                     + "def run(p, machine, level, listener=None):\n    pass\n"},
+                                    run_tech("{d}/t.py")),
+    "tech_file_run_raises": ({"t.py": TECH_OK + "def run(p, machine, level, listener=None):\n"
+                              "    return 1 / 0\n"}, run_tech("{d}/t.py")),
+    "tech_file_unknown_parameter": ({"t.py": TECH_OK + "def run(p, machine, level, listener=None):\n"
+                                     "    pass\n"}, run_tech("{d}/t.py", "--set", "height=3")),
+    "tech_file_not_utf8": ({"t.py": b"NAME = '\xff'\n"}, run_tech("{d}/t.py")),
+}
+
+
+def _materialise(d: Path, files: dict, argv: list[str]) -> list[str]:
+    for rel, text in files.items():
+        p = d / rel
+        p.parent.mkdir(parents=True, exist_ok=True)
+        if rel.endswith("/x") or p.name == "x":
+            continue  # only the folder is wanted
+        (p.write_bytes if isinstance(text, bytes) else p.write_text)(text)
+    return [a.replace("{d}", str(d)) for a in argv]
+
+
+def _snapshot(d: Path) -> dict[str, bytes | None]:
+    return {str(p.relative_to(d)): (p.read_bytes() if p.is_file() else None)
+            for p in sorted(d.rglob("*"))}
+
+
+def test_the_catalogue_is_large_enough():
+    assert len(CASES) >= 60
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_refused_with_one_line(name, tmp_path, capsys):
+    files, argv = CASES[name]
+    argv = _materialise(tmp_path, files, argv)
+    before = _snapshot(tmp_path)
+    status = main(argv)
+    out, err = capsys.readouterr()
+    lines = err.strip().splitlines()
+    assert status == 2, (status, err)
+    assert len(lines) == 1 and lines[0].startswith("gpusim: "), err
+    assert "Traceback" not in err + out
+    assert _snapshot(tmp_path) == before, "a refused command left files behind or changed them"
+
+
+@pytest.mark.parametrize("name", ["float_nan", "tech_file_raises_on_import", "spec_step_zero"])
+def test_no_traceback_on_a_real_terminal(name, tmp_path):
+    files, argv = CASES[name]
+    argv = _materialise(tmp_path, files, argv)
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    done = subprocess.run([sys.executable, "-m", "gpusim.cli", *argv], capture_output=True,
+                          text=True, env=env, cwd=tmp_path, timeout=120)
+    assert done.returncode == 2, done.stderr
+    assert "Traceback" not in done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1 and done.stderr.startswith("gpusim: ")
