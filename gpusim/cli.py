@@ -251,6 +251,13 @@ def _cmd_plot(args) -> int:
     return plot_main(args.results, args.x, args.y, args.hue, args.out, args.where)
 
 
+def _cmd_extremes(args) -> int:
+    from gpusim.extremes import extremes_main
+
+    out_dir = _prepare_out(args.out) if args.out is not None else None
+    return extremes_main(args.techniques, args.machine, out_dir, args.quick)
+
+
 def _prepare_out(path: str) -> Path:
     """Create the output folder and prove it writable before any work is done."""
     if not path.strip():
@@ -326,6 +333,15 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--where", action="append", metavar="COLUMN=VALUE", help="keep only these points")
     pl.add_argument("--out", required=True, metavar="PNG", help="the PNG to write")
     pl.set_defaults(func=_cmd_plot)
+
+    x = sub.add_parser("extremes", help="every technique at its parameters' ends and stiff cases: "
+                       "NaN, inf, crashes, refusals and conditioning; exit 1 on NaN, inf or crash")
+    x.add_argument("techniques", nargs="*", metavar="TECHNIQUE",
+                   help="names or technique files (default: every registered one)")
+    x.add_argument("--machine", metavar="M", help="x360, ps3 or a machine TOML file (default: both)")
+    x.add_argument("--out", metavar="DIR", help="write extremes.csv and a heat map per technique")
+    x.add_argument("--quick", action="store_true", help="the reduced grid CI runs")
+    x.set_defaults(func=_cmd_extremes)
     return p
 
 
