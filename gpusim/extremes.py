@@ -61,8 +61,8 @@ class ExtremePoint:
     label: str
     overrides: dict
     conditioned: bool = True
-    """Whether the point's storage steps are run (the quick grid runs them on the base, size
-    and stiff-scene points only)."""
+    """Whether the point's storage steps are run (the quick grid runs only the first step, on
+    the base and the stiff-scene points)."""
 
 
 @dataclass(frozen=True)
@@ -244,8 +244,8 @@ def grid(tech, quick: bool = False, scenes: SceneMaker | None = None,
 
     sizes = [f for f in fields if _is_size(f)]
     if sizes:
-        add("one pixel", **{f.name: max(1, f.metadata.get("min", 1)) for f in sizes})
-        add("odd size", **{f.name: _size_value(f, ODD_SIZE) for f in sizes})
+        add("one pixel", False, **{f.name: max(1, f.metadata.get("min", 1)) for f in sizes})
+        add("odd size", False, **{f.name: _size_value(f, ODD_SIZE) for f in sizes})
     for f in fields:
         meta = f.metadata
         if _is_size(f):
@@ -267,7 +267,7 @@ def grid(tech, quick: bool = False, scenes: SceneMaker | None = None,
                         add(f"{f.name}={end}", False, **{f.name: v})
         elif f.name == "scene" and scenes is not None:
             name = scene_of(tech, base)
-            add("scene=empty (all sky)", scene="empty")
+            add("scene=empty (all sky)", False, scene="empty")
             for label, path in scenes.stiff(name).items():
                 add(f"scene {label}", scene=path)
     names = {f.name for f in fields}
@@ -300,7 +300,7 @@ def storage_steps(tech, point: ExtremePoint, scenes: SceneMaker, quick: bool = F
     out: list[StorageStep] = []
     if "scene" in fields and _kind(fields["scene"]) == "str" and "choices" not in fields["scene"].metadata:
         scene = scene_of(tech, point.overrides)
-        for label, path, rel in scenes.steps(scene):
+        for label, path, rel in scenes.steps(scene)[:1 if quick else None]:
             out.append(StorageStep(label, {"scene": path}, rel))
     for name, f in fields.items():
         if _kind(f) != "float" or "choices" in f.metadata:
@@ -313,9 +313,9 @@ def storage_steps(tech, point: ExtremePoint, scenes: SceneMaker, quick: bool = F
             up = float(np.nextafter(np.float32(v), np.float32(-np.inf)))
         if "min" in f.metadata and up < f.metadata["min"]:
             continue
-        out.append(StorageStep(f"{name} +1 fp32 ulp", {name: up}, abs(up - v) / abs(v)))
-        if quick:
+        if quick and out:
             break
+        out.append(StorageStep(f"{name} +1 fp32 ulp", {name: up}, abs(up - v) / abs(v)))
     own = getattr(tech, "extremes_steps", None)
     if callable(own):
         from gpusim.params import make_params
