@@ -561,3 +561,32 @@ def extremes_main(refs: list[str], machine: str | None, out: Path | None, quick:
         written = write_outputs(run, out)
         print(f"wrote {', '.join(p.name for p in written)} to {out}")
     return 1 if run.failed else 0
+
+
+def report_section(run: ExtremesRun | None = None) -> list[str]:
+    """The report's section (Markdown lines): per technique and machine the points of the quick
+    grid by status and the largest conditioning ratios; ``run`` defaults to a quick run of
+    every registered technique on both machines."""
+    if run is None:
+        run = run_extremes(quick=True)
+    md = ["## Numerical stability on extreme and stiff cases", "",
+          "`gpusim extremes --quick`: every technique at its parameters' range ends, at one "
+          "pixel and at sizes no tile, vector or packing width divides, on the stiff scenes "
+          "(every pixel sky, near = far - epsilon, the largest far / near, lights near the fp16 "
+          "maximum) and its own `EXTREMES`. Failing: NaN or inf in an image or a cost, or a crash; "
+          "a refusal is the technique's one line. Ratio: the largest relative move of an image "
+          "(or of the frame time) over the relative move of one input by one step of its storage "
+          "format (one D24 step of depth, one unorm8 step of colour, one fp32 ulp of a "
+          "parameter): 1 is a well-conditioned output, a large ratio a stiff one. "
+          "`gpusim extremes --out DIR` writes every point and a heat map per technique.", "",
+          "| technique | machine | points | ok | refused | NaN | inf | crash | image/step (where) "
+          "| ms/step |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for s in summary_rows(run):
+        points = sum(s[st] for st in STATUSES)
+        where = f" ({s['worst']})" if s["worst"] else ""
+        md.append(f"| {s['technique']} | {s['machine']} | {points} | {s['ok']} | {s['refused']} | "
+                  f"{s['nan']} | {s['inf']} | {s['crash']} | {_ratio(s['image_ratio'])}"
+                  f"{where} | {_ratio(s['ms_ratio'])} |")
+    c = run.counts()
+    md += ["", f"{len(run.results)} points: " + ", ".join(f"{c[st]} {st}" for st in STATUSES) + ".", ""]
+    return md

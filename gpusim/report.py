@@ -460,6 +460,9 @@ def write_report(out: Path, progress: bool = True,
     from gpusim.technique import report_sections  # each registered technique's section
 
     md += report_sections(out, data)
+    from gpusim.extremes import report_section as extremes_section
+
+    md += extremes_section()  # the quick grid of gpusim extremes
     md += ["## What is not modelled", ""] + [f"- {t}" for t in NOT_MODELLED] + [""]
     steps.update()
     steps.close()

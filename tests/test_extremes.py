@@ -145,3 +145,16 @@ def test_nan_ratio_is_shown_as_a_dash():
     r = extremes.PointResult("t", "x360", "base", "refused", "no")
     assert math.isnan(r.image_ratio)
     assert "-" in extremes.table(extremes.ExtremesRun([r]))
+
+
+def test_report_section_counts_every_status(fake):
+    ref, _ = fake
+    run = extremes.run_extremes([ref], ["ps3"], quick=True)
+    md = extremes.report_section(run)
+    assert md[0].startswith("## Numerical stability")
+    row = next(line for line in md if line.startswith("| fake_extremes | ps3 |"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    c = run.counts()
+    assert cells[2:8] == [str(len(run.results)), str(c["ok"]), str(c["refused"]), str(c["nan"]),
+                          str(c["inf"]), str(c["crash"])]
+    assert c["crash"] == 1 and "(base, gain +1 fp32 ulp)" in cells[8]

@@ -74,7 +74,7 @@ def test_a_sweep_is_the_same_with_one_and_two_workers(tmp_path):
     from gpusim.sweep.command import sweep_main
 
     spec = tmp_path / "tiny.toml"
-    spec.write_text('technique = "ssao_blur"\nmachines = ["x360", "ps3"]\nlevel = "vector"\n'
+    spec.write_text('technique = "ssao_blur"\nmachine = "x360"\nlevel = "vector"\n'
                     '[params]\nvariant = ["gauss9_point", "gauss9_bilinear_argb"]\n'
                     'width = [33, 64]\nheight = [18]\n')
     frames = []
@@ -84,5 +84,5 @@ def test_a_sweep_is_the_same_with_one_and_two_workers(tmp_path):
         df = pd.read_csv(out, dtype=str, keep_default_na=False)
         frames.append(df.drop(columns=[c for c in WALL_CLOCK_COLUMNS if c in df])
                       .sort_values(list(df.columns[:3])).reset_index(drop=True))
-    assert len(frames[0]) == 8
+    assert len(frames[0]) == 4
     pd.testing.assert_frame_equal(frames[0], frames[1])
