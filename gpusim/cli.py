@@ -252,10 +252,11 @@ def _cmd_plot(args) -> int:
 
 
 def _cmd_extremes(args) -> int:
-    from gpusim.extremes import extremes_main
+    from gpusim.extremes import extremes_main, load_targets
 
+    targets = load_targets(args.techniques, [args.machine] if args.machine is not None else None)
     out_dir = _prepare_out(args.out) if args.out is not None else None
-    return extremes_main(args.techniques, args.machine, out_dir, args.quick)
+    return extremes_main(targets, out_dir, args.quick)
 
 
 def _prepare_out(path: str) -> Path:

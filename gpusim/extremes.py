@@ -427,16 +427,24 @@ def evaluate(tech, machine, level: str, point: ExtremePoint, scenes: SceneMaker,
                        image_ratio=image_ratio, ms_ratio=ms_ratio, worst_step=worst)
 
 
-def run_extremes(refs: list[str] | None = None, machines: list[str] | None = None,
-                 quick: bool = False, level: str | None = None) -> ExtremesRun:
-    """Every point of every technique named in ``refs`` (default: every registered one) on
-    every machine in ``machines`` (default: x360 and ps3)."""
+def load_targets(refs: list[str] | None = None, machines: list[str] | None = None):
+    """The techniques ``refs`` names (default: every registered one) and the machines
+    ``machines`` names (default: x360 and ps3), loaded and checked before any point runs."""
     from gpusim import technique
-    from gpusim.levels import MAIN_LEVEL
     from gpusim.machines import available_machines, load_machine
 
     techs = [technique.get(r) for r in refs] if refs else list(technique.all_techniques().values())
-    loaded = [load_machine(m) for m in (machines or available_machines())]
+    return techs, [load_machine(m) for m in (machines or available_machines())]
+
+
+def run_extremes(refs: list[str] | None = None, machines: list[str] | None = None,
+                 quick: bool = False, level: str | None = None, targets=None) -> ExtremesRun:
+    """Every point of every technique named in ``refs`` on every machine in ``machines``
+    (``load_targets``; or ``targets``, already loaded)."""
+    from gpusim import technique
+    from gpusim.levels import MAIN_LEVEL
+
+    techs, loaded = targets if targets is not None else load_targets(refs, machines)
     level = level or MAIN_LEVEL
     run = ExtremesRun()
     with tempfile.TemporaryDirectory(prefix="gpusim-extremes-") as folder:
@@ -552,10 +560,11 @@ def heat_map(results: list[PointResult], tech: str, path: Path) -> None:
     save_figure(fig, path, dpi=90)
 
 
-def extremes_main(refs: list[str], machine: str | None, out: Path | None, quick: bool) -> int:
-    """The command: the table, the files in ``out``, exit 1 if any NaN, inf or crash."""
+def extremes_main(targets, out: Path | None, quick: bool) -> int:
+    """The command on ``load_targets``' techniques and machines: the table, the files in
+    ``out``, exit 1 if any NaN, inf or crash."""
     with progress.shown():
-        run = run_extremes(refs or None, [machine] if machine else None, quick=quick)
+        run = run_extremes(quick=quick, targets=targets)
     print(table(run))
     if out is not None:
         written = write_outputs(run, out)

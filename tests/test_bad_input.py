@@ -105,6 +105,12 @@ CASES: dict[str, tuple[dict, list[str]]] = {
     "calibrate_unknown_level": ({}, ["calibrate", "--level", "exact"]),
     "plot_results_missing": ({}, ["plot", "{d}/none.csv", "--x", "width", "--out", "{d}/p.png"]),
     "plot_results_folder": ({"res/x": ""}, ["plot", "{d}/res", "--x", "width", "--out", "{d}/p.png"]),
+    "extremes_unknown_technique": ({}, ["extremes", "nope", "--out", "{d}/out"]),
+    "extremes_unknown_machine": ({}, ["extremes", "ssao_blur", "--machine", "x720", "--out", "{d}/out"]),
+    "extremes_empty_machine": ({}, ["extremes", "ssao_blur", "--machine", ""]),
+    "extremes_out_is_a_file": ({"taken": "x"}, ["extremes", "ssao_blur", "--out", "{d}/taken"]),
+    "extremes_tech_file_raises": ({"t.py": "raise ImportError('no')\n"},
+                                  ["extremes", "{d}/t.py", "--out", "{d}/out"]),
     # --- machine files ---------------------------------------------------------------------
     "machine_file_missing": ({}, ["run", "ssao", "--machine", "{d}/none.toml"]),
     "machine_file_folder": ({"m.toml/x": ""}, ["run", "ssao", "--machine", "{d}/m.toml"]),
