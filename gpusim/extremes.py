@@ -250,21 +250,26 @@ def grid(tech, quick: bool = False, scenes: SceneMaker | None = None,
         meta = f.metadata
         if _is_size(f):
             continue
+        # a parameter that acts only under other parameters' values is moved under them
+        needs = {other: allowed[0] for other, allowed in meta.get("only_with", {}).items()}
+
+        def one(label: str, value, _f=f, _needs=needs):
+            add(label, False, **_needs, **{_f.name: value})
+
         if "choices" in meta:
             values = [c for c in meta["choices"] if c != f.default]
             for c in (values[-1:] if quick else values):
-                add(f"{f.name}={c}", False, **{f.name: c})
+                one(f"{f.name}={c}", c)
         elif _kind(f) == "bool":
-            add(f"{f.name}={not f.default}", False, **{f.name: not f.default})
+            one(f"{f.name}={not f.default}", not f.default)
         elif _kind(f) in ("int", "float"):
             for end in ("min", "max"):
                 if end in meta and meta[end] != f.default:
                     v = meta[end]
                     if quick and end == "max" and _kind(f) == "int" and v > QUICK_COUNT_CAP:
-                        add(f"{f.name}={QUICK_COUNT_CAP} (max capped)", False,
-                            **{f.name: QUICK_COUNT_CAP})
+                        one(f"{f.name}={QUICK_COUNT_CAP} (max capped)", QUICK_COUNT_CAP)
                     else:
-                        add(f"{f.name}={end}", False, **{f.name: v})
+                        one(f"{f.name}={end}", v)
         elif f.name == "scene" and scenes is not None:
             name = scene_of(tech, base)
             add("scene=empty (all sky)", False, scene="empty")
