@@ -489,18 +489,19 @@ def table(run: ExtremesRun) -> str:
 
 
 def summary_rows(run: ExtremesRun) -> list[dict]:
-    """Per technique and machine: the counts of each status and the largest ratios."""
+    """Per technique and machine: the counts of each status and the largest ratios (NaN where
+    no storage step ran), with the first point that reached the largest image ratio."""
     out = {}
     for r in run.results:
         key = (r.technique, r.machine)
         s = out.setdefault(key, {"technique": r.technique, "machine": r.machine,
-                                 **{st: 0 for st in STATUSES}, "image_ratio": 0.0,
-                                 "ms_ratio": 0.0, "worst": ""})
+                                 **{st: 0 for st in STATUSES}, "image_ratio": math.nan,
+                                 "ms_ratio": math.nan, "worst": ""})
         s[r.status] += 1
-        if not math.isnan(r.image_ratio) and r.image_ratio >= s["image_ratio"]:
+        if not math.isnan(r.image_ratio) and not r.image_ratio <= s["image_ratio"]:
             s["image_ratio"], s["worst"] = r.image_ratio, f"{r.label}, {r.worst_step}"
         if not math.isnan(r.ms_ratio):
-            s["ms_ratio"] = max(s["ms_ratio"], r.ms_ratio)
+            s["ms_ratio"] = float(np.fmax(s["ms_ratio"], r.ms_ratio))
     return list(out.values())
 
 

@@ -158,3 +158,14 @@ def test_report_section_counts_every_status(fake):
     assert cells[2:8] == [str(len(run.results)), str(c["ok"]), str(c["refused"]), str(c["nan"]),
                           str(c["inf"]), str(c["crash"])]
     assert c["crash"] == 1 and "(base, gain +1 fp32 ulp)" in cells[8]
+
+
+def test_summary_has_no_ratio_where_no_step_ran_and_names_the_first_worst_point():
+    rs = [extremes.PointResult("t", "x360", "base", "ok", image_ratio=5.0, ms_ratio=0.0,
+                               worst_step="s"),
+          extremes.PointResult("t", "x360", "later", "ok", image_ratio=5.0, ms_ratio=1.0,
+                               worst_step="s"),
+          extremes.PointResult("u", "x360", "base", "ok")]
+    t, u = extremes.summary_rows(extremes.ExtremesRun(rs))
+    assert (t["image_ratio"], t["ms_ratio"], t["worst"]) == (5.0, 1.0, "base, s")
+    assert math.isnan(u["image_ratio"]) and math.isnan(u["ms_ratio"])
