@@ -1,4 +1,4 @@
-"""The ``gpusim`` command: reproduce, run, list, calibrate, render, sweep, plot.
+"""The ``gpusim`` command: reproduce, run, list, calibrate, render, sweep, plot, extremes.
 
 Every bad input ends with one line ``gpusim: <what is wrong>`` on stderr and exit status 2.
 """

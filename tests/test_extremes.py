@@ -30,6 +30,11 @@ class Params:
     gain: float = field(default=2.0, metadata={"min": 0.5, "max": 8.0})
     mode: str = field(default="a", metadata={"choices": ("a", "nan", "inf", "crash", "refuse")})
     flip: bool = False
+    knob: int = field(default=1, metadata={"min": 0, "max": 3, "only_with": {"flip": (True,)}})
+
+
+def extremes_steps(p):
+    return [("width +1 px", {"width": p.width + 1}, 1.0 / p.width)]
 
 
 def run(p, machine, level, listener=None):
@@ -62,6 +67,7 @@ def test_grid_comes_from_the_params_metadata(fake, tmp_path):
     assert points["gain=min"]["gain"] == 0.5 and points["gain=max"]["gain"] == 8.0
     assert {"mode=nan", "mode=inf", "mode=crash", "mode=refuse", "flip=True"} <= set(points)
     assert points["gain at 7"] == {"width": 64, "height": 36, "gain": 7.0}  # the module's EXTREMES
+    assert points["knob=max"] == {"width": 64, "height": 36, "flip": True, "knob": 3}  # only_with
     quick = [p.label for p in extremes.grid(tech, quick=True)]
     assert "mode=refuse" in quick and "mode=nan" not in quick  # the last choice only
 
@@ -77,6 +83,14 @@ def test_each_outcome_is_classified(fake, tmp_path):
     assert status["mode=refuse"].status == "refused"
     assert status["mode=refuse"].message == "fake: mode refuse is refused"
     assert {r.label for r in run.failed} == {"mode=nan", "mode=inf", "mode=crash", "crashing"}
+
+
+def test_a_technique_adds_its_own_storage_steps(fake):
+    _, tech = fake
+    point = extremes.ExtremePoint(tech.NAME, "base", {"width": 4, "height": 2})
+    steps = extremes.storage_steps(tech, point, None)
+    assert [s.label for s in steps] == ["gain +1 fp32 ulp", "width +1 px"]
+    assert steps[1].overrides == {"width": 5} and steps[1].input_rel == 0.25
 
 
 def test_the_conditioning_of_an_fp32_ulp_is_one_for_a_linear_output(fake):
