@@ -1,4 +1,4 @@
-"""The ``gpusim`` command: reproduce, run, list, calibrate, render, sweep, plot.
+"""The ``gpusim`` command: reproduce, run, list, calibrate, render, sweep, plot, extremes.
 
 Every bad input ends with one line ``gpusim: <what is wrong>`` on stderr and exit status 2.
 """
@@ -58,7 +58,7 @@ def _cmd_reproduce(args) -> int:
 
     if args.levels is not None:
         return _reproduce_levels(args)
-    out_dir = _prepare_out(args.out) if args.out else None
+    out_dir = _prepare_out(args.out) if args.out is not None else None
     if out_dir is not None:
         from gpusim.html_reproduce import write_reproduction_page
         from gpusim.report import write_report
@@ -90,7 +90,7 @@ def _reproduce_levels(args) -> int:
     if args.level is not None:
         raise GpusimError("reproduce: give --level or --levels, not both")
     levels = parse_levels(args.levels)
-    out_dir = _prepare_out(args.out) if args.out else None
+    out_dir = _prepare_out(args.out) if args.out is not None else None
     if out_dir is not None:
         by_level = write_report(out_dir, progress=not args.json, levels=levels)
         from gpusim.html_reproduce import write_reproduction_page
@@ -124,7 +124,7 @@ def _cmd_run(args) -> int:
     from gpusim import budget
 
     budget.check(tech, params)
-    out_dir = _prepare_out(args.out) if args.out else None
+    out_dir = _prepare_out(args.out) if args.out is not None else None
     from gpusim.cost.listen import run_keywords
     from gpusim.issue_trace import IssueRecorder, write_issue_trace
 
@@ -267,6 +267,14 @@ def _cmd_plot(args) -> int:
     return plot_main(args.results, args.x, args.y, args.hue, args.out, args.where)
 
 
+def _cmd_extremes(args) -> int:
+    from gpusim.extremes import extremes_main, load_targets
+
+    targets = load_targets(args.techniques, [args.machine] if args.machine is not None else None)
+    out_dir = _prepare_out(args.out) if args.out is not None else None
+    return extremes_main(targets, out_dir, args.quick)
+
+
 def _prepare_out(path: str) -> Path:
     """Create the output folder and prove it writable before any work is done."""
     if not path.strip():
@@ -342,6 +350,15 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--where", action="append", metavar="COLUMN=VALUE", help="keep only these points")
     pl.add_argument("--out", required=True, metavar="PNG", help="the PNG to write")
     pl.set_defaults(func=_cmd_plot)
+
+    x = sub.add_parser("extremes", help="every technique at its parameters' ends and stiff cases: "
+                       "NaN, inf, crashes, refusals and conditioning; exit 1 on NaN, inf or crash")
+    x.add_argument("techniques", nargs="*", metavar="TECHNIQUE",
+                   help="names or technique files (default: every registered one)")
+    x.add_argument("--machine", metavar="M", help="x360, ps3 or a machine TOML file (default: both)")
+    x.add_argument("--out", metavar="DIR", help="write extremes.csv and a heat map per technique")
+    x.add_argument("--quick", action="store_true", help="the reduced grid CI runs")
+    x.set_defaults(func=_cmd_extremes)
     return p
 
 
