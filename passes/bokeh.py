@@ -68,6 +68,9 @@ REPORT_SECTION = "passes.bokeh_report:section"  # its section of the reproductio
 F16, D24S8 = get_format("A16B16G16R16F"), get_format("D24S8")
 SCENE_COLOUR, SCENE_DEPTH = "scene_colour", "scene_depth"
 RESULT, BLOOM_INPUT = "bokeh_result", "bloom_input"
+FP16_MIN_NORMAL = 2.0 ** -14
+"""The smallest normal fp16 value: the CoC floor as a fraction of the clamp (the alpha the
+downsample stores) must not be below it, or rgb / a loses the in-focus colour."""
 BORDERS = shaders.BORDERS
 
 
@@ -109,6 +112,16 @@ ROWS: list[Row] = [
         against={"variant": "gauss"}),
 ]
 
+EXTREMES = {
+    "coc_to_zero": {"f_stop": 1.0e4},
+    "coc_largest": {"f_stop": 0.5, "focus_m": 0.1, "max_coc_px": 64.0},
+    "coc_floor_below_fp16": {"f_stop": 1.0e4, "min_coc_px": 1.0e-6, "max_coc_px": 64.0},
+}
+"""``gpusim extremes``' stiff cases of the premultiplied recovery: every pixel at the CoC floor
+(an F-stop no lens has), every pixel at the clamp, and a floor whose fraction of the clamp
+(1.6e-8) is below fp16's smallest subnormal, so the stored alpha of an in-focus texel would be 0
+(refused by ``check``)."""
+
 
 PEAK_PER_PX_BYTES = 400
 """Resident bytes per source pixel of a run (the scene's G-buffer and colour, every pass's
@@ -128,6 +141,10 @@ def check(p: Params) -> None:
     variants.passes_of(p)
     if not 0.0 < p.min_coc_px <= p.max_coc_px:
         raise GpusimError(f"bokeh: min_coc_px = {p.min_coc_px!r} must be > 0 and <= max_coc_px")
+    if p.min_coc_px / p.max_coc_px < FP16_MIN_NORMAL:
+        raise GpusimError(f"bokeh: min_coc_px / max_coc_px = {p.min_coc_px / p.max_coc_px:.3g} is "
+                          f"below fp16's smallest normal ({FP16_MIN_NORMAL:.3g}): the stored CoC of an "
+                          f"in-focus texel would lose its precision or round to 0 and its colour with it")
     lens(p)
 
 

@@ -235,3 +235,11 @@ def test_every_built_in_scene_gives_nan_free_output():
         ev = bokeh.evaluate_frame(p, *bokeh._source(p))
         for name in (bv.COC_COLOUR, bokeh.RESULT, bokeh.BLOOM_INPUT):
             assert np.isfinite(ev.buffers[name]).all(), (scene, name)
+
+
+def test_a_coc_floor_below_fp16_normal_is_refused_in_one_line():
+    from passes import bokeh
+
+    with pytest.raises(GpusimError, match="smallest normal"):
+        bokeh.check(bokeh.Params(width=64, height=36, min_coc_px=1e-4, max_coc_px=16.0))
+    bokeh.check(bokeh.Params(width=64, height=36, min_coc_px=1e-3, max_coc_px=16.0))
