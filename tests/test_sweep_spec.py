@@ -150,3 +150,22 @@ def test_more_samples_than_grid_points_runs_each_point_once_with_a_note(tmp_path
     out, err = capsys.readouterr()
     assert "samples = 50 is more than the grid's 2 points" in err
     assert "2 points" in out
+
+
+def test_a_row_metric_named_like_a_parameter_is_refused():
+    from dataclasses import dataclass
+    from types import SimpleNamespace
+
+    from gpusim.errors import GpusimError
+    from gpusim.rows import Row
+    from gpusim.sweep.run import check_metric_names
+
+    @dataclass(frozen=True)
+    class Params:
+        taps: int = 3
+
+    tech = SimpleNamespace(NAME="fake", Params=Params, ROWS=[Row("x.y.x360.taps", {}, "x360", "taps")])
+    with pytest.raises(GpusimError, match="'taps' is also a parameter"):
+        check_metric_names(tech)
+    check_metric_names(SimpleNamespace(NAME="ok", Params=Params,
+                                       ROWS=[Row("x.y.x360.blur_taps", {}, "x360", "blur_taps")]))
