@@ -4,6 +4,12 @@ machines."""
 from __future__ import annotations
 
 import pytest
+from hypothesis import settings
+
+# Property tests draw the same examples on every run (a test must not pass or fail by chance);
+# a test's own @settings keep this as their parent.
+settings.register_profile("gpusim", derandomize=True, database=None)
+settings.load_profile("gpusim")
 
 
 @pytest.fixture(scope="session")

@@ -243,8 +243,10 @@ def _materialise(d: Path, files: dict, argv: list[str]) -> list[str]:
 
 
 def _snapshot(d: Path) -> dict[str, bytes | None]:
+    """Every file under ``d`` and its bytes, leaving out the bytecode Python caches beside a
+    technique file it imports (where the environment lets it write bytecode, as CI's does)."""
     return {str(p.relative_to(d)): (p.read_bytes() if p.is_file() else None)
-            for p in sorted(d.rglob("*"))}
+            for p in sorted(d.rglob("*")) if "__pycache__" not in p.relative_to(d).parts}
 
 
 def test_the_catalogue_is_large_enough():

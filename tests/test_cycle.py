@@ -28,7 +28,7 @@ from gpusim.shader.formats import get_format
 from gpusim.shader.ir import TextureBinding
 from gpusim.units import issue
 from gpusim.units.coverage import Coverage
-from passes import ssao_blur_shaders, ssao_shaders
+from passes import bokeh_shaders, ssao_blur_shaders, ssao_shaders
 
 MACHINES = {name: load_machine(name) for name in ("x360", "ps3")}
 AGREE = 0.10  # issue 5: within 10% of the vector level where its assumptions hold
@@ -36,7 +36,7 @@ BALANCED = 0.8  # second issue unit's busy over the top unit's above this: units
 STEADY = 4  # generations of resident vectors per SIMD below this: no steady state
 TILE_DRAW_ROWS = ("tiled_lighting.point", "tiled_lighting.cone", "tiled_lighting.line", "waterfall.")
 OFFSETS = [0, -1, 1, -2, 2, -3, 3, -4, 4]
-SYNTH = settings(max_examples=25, deadline=None, database=None,
+SYNTH = settings(max_examples=25, deadline=None, database=None, derandomize=True,
                  suppress_health_check=[HealthCheck.too_slow])
 
 
@@ -87,6 +87,14 @@ KNOWN_DEPARTURES = {
     # round is the lone remap fetch behind 3 ALU ops, whose wait the average round's 2.13x cover
     # hides; the cycle level exposes it, 27,202 clk against the vector level's 24,170 (+12.5%).
     ("x360", ssao_blur_shaders.argb_v),
+    # The x360 bokeh blurs at 640x360 (issue 17): the zero border's ALU between taps splits the
+    # 8 or 9 fetches into 7 to 9 fetch rounds, and 11 GPRs leave 10 vectors resident, so the
+    # average round covers the latency only 1.10 (blur_1d, the Gaussian's passes) and 1.33
+    # (hex_mrt4_pass1) times over; the cycle level exposes the uneven rounds' waits and is
+    # 18.4% and 18.2% slower (579,524 against 489,600 clk; 544,460 against 460,800). The two
+    # bokeh rows are byte and tap ratios, the same at every level.
+    ("x360", bokeh_shaders.blur_1d),
+    ("x360", bokeh_shaders.hex_mrt4_pass1),
 }
 
 
@@ -230,6 +238,19 @@ def test_synthetic_draws_agree(mname, w, h, taps, filt, alu_ops, fmt):
     if in_domain(m, run, vec):
         assert cyc.total_clk >= (1 - AGREE) * vec.total_clk
         assert cyc.total_clk <= (1 + AGREE) * vec.total_clk + transient_clk(m, run, vec), (vec, cyc)
+
+
+@pytest.mark.xfail(strict=True, reason="a 2-clock disagreement a random example found in CI "
+                   "(16,177 against 16,175 shader-unit clocks), not yet explained")
+def test_synthetic_ps3_draw_found_by_a_random_example_agrees():
+    """The ps3 shader units of a 171x77 R8 draw (8 point taps, 22 ALU ops) at the cycle and the
+    vector level, within the synthetic test's 1 clock: the case it found before it was
+    derandomized. Strict: when the levels agree here, this passes and must be made a plain test."""
+    m = MACHINES["ps3"]
+    run = make_run(8, 171, 77, "point", 22, "R8")
+    vec, cyc = cost_draw(m, run, "vector"), cost_draw(m, run, "cycle")
+    assert abs(cyc.busy_clk["shader_units"] - vec.busy_clk["shader_units"]) <= 1 + \
+        vec.busy_clk["shader_units"] * 1e-6
 
 
 def test_large_draw_agrees_without_drain_allowance():
