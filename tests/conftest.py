@@ -3,8 +3,15 @@ main fidelity level (the accuracy tests of each technique read from it), and the
 machines."""
 from __future__ import annotations
 
+import os
+
 import pytest
 from hypothesis import settings
+
+WITH_SLOW_ENV = "GPUSIM_WITH_SLOW"
+"""Set to 1 (CI does), the README's test command runs the slow tests too, in the same session:
+one pool of workers, the longest tests dealt first, instead of a second session whose few long
+tests leave a core idle."""
 
 # Property tests draw the same examples on every run (a test must not pass or fail by chance);
 # a test's own @settings keep this as their parent.
@@ -61,7 +68,15 @@ SHARED_PREDICTIONS = frozenset({"main_rows", "rows_at"})
 def pytest_collection_modifyitems(config, items):
     """Under pytest-xdist (``--dist loadgroup``, as the project's options ask) every test that
     reads a session-wide prediction runs on one worker, so the prediction is made once per run,
-    not once per worker."""
+    not once per worker. With the slow tests in the session (``GPUSIM_WITH_SLOW``), they come
+    first, so that the workers take them before the many short ones."""
     for item in items:
         if SHARED_PREDICTIONS.intersection(getattr(item, "fixturenames", ())):
             item.add_marker(pytest.mark.xdist_group("session_rows"))
+    if os.environ.get(WITH_SLOW_ENV) == "1":
+        items.sort(key=lambda item: item.get_closest_marker("slow") is None)
+
+
+def pytest_configure(config):
+    if os.environ.get(WITH_SLOW_ENV) == "1" and config.option.markexpr == "not slow":
+        config.option.markexpr = ""
