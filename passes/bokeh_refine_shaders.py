@@ -78,45 +78,30 @@ def _check_count(what: str, n) -> None:
         raise GpusimError(f"bokeh refinement: {what} {n!r} is not a count >= 1")
 
 
-def _ray(sh, uv, tex, name, taps, border, scatter_coc_texels):
-    return bs.ray_sum(sh, uv, tex, bs.HEX_DIRECTIONS[name], taps, "bilinear", border,
-                      scatter_coc_texels=scatter_coc_texels)
-
-
 def iterative_pass1(sh, coarse: bs.Taps, border: str = "zero",
                     scatter_coc_texels: float | None = None):
     """MRT0 = coarse up(src), MRT1 = coarse down-left(src)."""
-    uv = sh.interp("uv", 2)
-    sh.export(0, _ray(sh, uv, "src", "up", coarse, border, scatter_coc_texels))
-    sh.export(1, _ray(sh, uv, "src", "down_left", coarse, border, scatter_coc_texels))
+    bs.two_rays(sh, (("src", "up"), ("src", "down_left")), coarse, border, scatter_coc_texels)
 
 
 def iterative_pass2(sh, fine: bs.Taps, border: str = "zero",
                     scatter_coc_texels: float | None = None):
     """MRT0 = fine up(a0) = up(src); MRT1 = (up(src) + fine down-left(a1)) / 2, as
     ``hex_mrt4_pass1`` writes them."""
-    uv = sh.interp("uv", 2)
-    up = _ray(sh, uv, "a0", "up", fine, border, scatter_coc_texels)
-    down_left = _ray(sh, uv, "a1", "down_left", fine, border, scatter_coc_texels)
-    sh.export(0, up)
-    sh.export(1, (up + down_left) * 0.5)
+    bs.hex_mrt4_pass1(sh, fine, border, scatter_coc_texels, up_tex="a0", down_left_tex="a1")
 
 
 def iterative_pass3(sh, coarse: bs.Taps, border: str = "zero",
                     scatter_coc_texels: float | None = None):
     """MRT0 = coarse down-left(mrt0), MRT1 = coarse down-right(mrt1)."""
-    uv = sh.interp("uv", 2)
-    sh.export(0, _ray(sh, uv, "mrt0", "down_left", coarse, border, scatter_coc_texels))
-    sh.export(1, _ray(sh, uv, "mrt1", "down_right", coarse, border, scatter_coc_texels))
+    bs.two_rays(sh, (("mrt0", "down_left"), ("mrt1", "down_right")), coarse, border,
+                scatter_coc_texels)
 
 
 def iterative_pass4(sh, fine: bs.Taps, border: str = "zero",
                     scatter_coc_texels: float | None = None):
     """(fine down-left(b0) + 2 fine down-right(b1)) / 3: the hexagon, as ``hex_mrt4_pass2``."""
-    uv = sh.interp("uv", 2)
-    r0 = _ray(sh, uv, "b0", "down_left", fine, border, scatter_coc_texels)
-    r12 = _ray(sh, uv, "b1", "down_right", fine, border, scatter_coc_texels)
-    sh.export(0, sh.mad(r12, 2.0 / 3.0, r0 * (1.0 / 3.0)))
+    bs.hex_mrt4_pass2(sh, fine, border, scatter_coc_texels, down_left_tex="b0", down_right_tex="b1")
 
 
 def scatter_weight(sh, t, offset: float, weight: float, coc_texels: float):

@@ -135,51 +135,58 @@ def ray_sum(sh, uv, tex: str, direction: tuple[float, float], taps: Taps, filter
     return acc
 
 
+def hex_ray(sh, uv, tex: str, name: str, taps: Taps, border: str = "zero",
+            scatter_coc_texels: float | None = None):
+    """One bilinear ray blur of ``tex`` along the hexagon direction ``name``."""
+    return ray_sum(sh, uv, tex, HEX_DIRECTIONS[name], taps, "bilinear", border,
+                   scatter_coc_texels=scatter_coc_texels)
+
+
+def two_rays(sh, rays: tuple[tuple[str, str], tuple[str, str]], taps: Taps, border: str = "zero",
+             scatter_coc_texels: float | None = None):
+    """MRT k = the ray blur ``rays[k]`` = (texture, direction name): a pass writing two blurs."""
+    uv = sh.interp("uv", 2)
+    for k, (tex, name) in enumerate(rays):
+        sh.export(k, hex_ray(sh, uv, tex, name, taps, border, scatter_coc_texels))
+
+
 def hex_mrt5_pass1(sh, taps: Taps, border: str = "zero",
                    scatter_coc_texels: float | None = None):
     """The 2-pass hexagon with 5 blurs, pass 1: MRT0 = up(src), MRT1 = down-left(src)."""
-    uv = sh.interp("uv", 2)
-    sh.export(0, ray_sum(sh, uv, "src", HEX_DIRECTIONS["up"], taps, "bilinear", border,
-                         scatter_coc_texels=scatter_coc_texels))
-    sh.export(1, ray_sum(sh, uv, "src", HEX_DIRECTIONS["down_left"], taps, "bilinear", border,
-                         scatter_coc_texels=scatter_coc_texels))
+    two_rays(sh, (("src", "up"), ("src", "down_left")), taps, border, scatter_coc_texels)
 
 
 def hex_mrt5_pass2(sh, taps: Taps, border: str = "zero",
                    scatter_coc_texels: float | None = None):
     """Pass 2 with the combine: (down-left(mrt0) + down-right(mrt0) + down-right(mrt1)) / 3."""
     uv = sh.interp("uv", 2)
-    r0 = ray_sum(sh, uv, "mrt0", HEX_DIRECTIONS["down_left"], taps, "bilinear", border,
-                 scatter_coc_texels=scatter_coc_texels)
-    r1 = ray_sum(sh, uv, "mrt0", HEX_DIRECTIONS["down_right"], taps, "bilinear", border,
-                 scatter_coc_texels=scatter_coc_texels)
-    r2 = ray_sum(sh, uv, "mrt1", HEX_DIRECTIONS["down_right"], taps, "bilinear", border,
-                 scatter_coc_texels=scatter_coc_texels)
+    r0 = hex_ray(sh, uv, "mrt0", "down_left", taps, border, scatter_coc_texels)
+    r1 = hex_ray(sh, uv, "mrt0", "down_right", taps, border, scatter_coc_texels)
+    r2 = hex_ray(sh, uv, "mrt1", "down_right", taps, border, scatter_coc_texels)
     sh.export(0, (r0 + r1 + r2) * (1.0 / 3.0))
 
 
 def hex_mrt4_pass1(sh, taps: Taps, border: str = "zero",
-                   scatter_coc_texels: float | None = None):
+                   scatter_coc_texels: float | None = None, *, up_tex: str = "src",
+                   down_left_tex: str = "src"):
     """The talk's 2-pass hexagon with 4 blurs, pass 1: MRT0 = up(src), and the up blur added
     onto the down-left blur, MRT1 = (up(src) + down-left(src)) / 2: halved so that the sum of
-    two averages cannot pass the fp16 maximum (pass 2 doubles it back)."""
+    two averages cannot pass the fp16 maximum (pass 2 doubles it back). ``up_tex`` and
+    ``down_left_tex`` name the textures blurred (iterative refinement's fine pass reads two)."""
     uv = sh.interp("uv", 2)
-    up = ray_sum(sh, uv, "src", HEX_DIRECTIONS["up"], taps, "bilinear", border,
-                 scatter_coc_texels=scatter_coc_texels)
-    down_left = ray_sum(sh, uv, "src", HEX_DIRECTIONS["down_left"], taps, "bilinear", border,
-                        scatter_coc_texels=scatter_coc_texels)
+    up = hex_ray(sh, uv, up_tex, "up", taps, border, scatter_coc_texels)
+    down_left = hex_ray(sh, uv, down_left_tex, "down_left", taps, border, scatter_coc_texels)
     sh.export(0, up)
     sh.export(1, (up + down_left) * 0.5)
 
 
 def hex_mrt4_pass2(sh, taps: Taps, border: str = "zero",
-                   scatter_coc_texels: float | None = None):
+                   scatter_coc_texels: float | None = None, *, down_left_tex: str = "mrt0",
+                   down_right_tex: str = "mrt1"):
     """Pass 2: (down-left(mrt0) + 2 down-right(mrt1)) / 3, rhombi 2 and 3 in one blur."""
     uv = sh.interp("uv", 2)
-    r0 = ray_sum(sh, uv, "mrt0", HEX_DIRECTIONS["down_left"], taps, "bilinear", border,
-                 scatter_coc_texels=scatter_coc_texels)
-    r12 = ray_sum(sh, uv, "mrt1", HEX_DIRECTIONS["down_right"], taps, "bilinear", border,
-                  scatter_coc_texels=scatter_coc_texels)
+    r0 = hex_ray(sh, uv, down_left_tex, "down_left", taps, border, scatter_coc_texels)
+    r12 = hex_ray(sh, uv, down_right_tex, "down_right", taps, border, scatter_coc_texels)
     sh.export(0, sh.mad(r12, 2.0 / 3.0, r0 * (1.0 / 3.0)))
 
 
