@@ -59,20 +59,21 @@ def hexagon(img, start, border="zero"):
 # --------------------------------------------------------------------------------------------
 
 
-def stencil(direction, taps, filter) -> np.ndarray:
-    """(2R+1, 2R+1) weights, centre [R, R], of one pass: out[p] = sum K[d] img[p + d]."""
-    k = np.zeros((2 * R + 1, 2 * R + 1))
+def stencil(direction, taps, filter, half: int = R) -> np.ndarray:
+    """(2 half + 1, 2 half + 1) weights, centre [half, half], of one pass:
+    out[p] = sum K[d] img[p + d]."""
+    k = np.zeros((2 * half + 1, 2 * half + 1))
     scale = float(1 << BILINEAR_WEIGHT_BITS)
     for off, w in taps:
         ox, oy = off * direction[0], off * direction[1]
         if filter == "point":
-            k[R + int(np.floor(oy + 0.5)), R + int(np.floor(ox + 0.5))] += w
+            k[half + int(np.floor(oy + 0.5)), half + int(np.floor(ox + 0.5))] += w
             continue
         ix, iy = int(np.floor(ox)), int(np.floor(oy))
         fx, fy = np.rint((ox - ix) * scale) / scale, np.rint((oy - iy) * scale) / scale
         for dx, wx in ((0, 1 - fx), (1, fx)):
             for dy, wy in ((0, 1 - fy), (1, fy)):
-                k[R + iy + dy, R + ix + dx] += w * wx * wy
+                k[half + iy + dy, half + ix + dx] += w * wx * wy
     return k
 
 

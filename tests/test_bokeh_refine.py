@@ -18,12 +18,12 @@ from gpusim.render_state import DepthStencil, d24
 from gpusim.shader.formats import get_format
 from gpusim.shader.ir import TextureBinding
 from gpusim.shader.lang import trace_shader
-from gpusim.shader.sample import BILINEAR_WEIGHT_BITS
 from gpusim.units import hiz as tiles
 from gpusim.units.coverage import Coverage
 from passes import bokeh_refine_shaders as rs
 from passes import bokeh_shaders as bs
 from passes.bokeh_coc import Lens
+from test_bokeh_kernels import stencil as kernels_stencil  # tests/ is on sys.path under pytest
 
 F16 = get_format("A16B16G16R16F")
 FP16_STEP = 2.0 ** -11
@@ -71,16 +71,7 @@ def iterative(img, n, s, border="zero", **kw) -> np.ndarray:
 
 def stencil(direction, taps) -> np.ndarray:
     """(2R+1, 2R+1) weights of one bilinear ray pass: out[p] = sum K[d] img[p + d]."""
-    k = np.zeros((2 * R + 1, 2 * R + 1))
-    scale = float(1 << BILINEAR_WEIGHT_BITS)
-    for off, w in taps:
-        ox, oy = off * direction[0], off * direction[1]
-        ix, iy = int(np.floor(ox)), int(np.floor(oy))
-        fx, fy = np.rint((ox - ix) * scale) / scale, np.rint((oy - iy) * scale) / scale
-        for dx, wx in ((0, 1 - fx), (1, fx)):
-            for dy, wy in ((0, 1 - fy), (1, fy)):
-                k[R + iy + dy, R + ix + dx] += w * wx * wy
-    return k
+    return kernels_stencil(direction, taps, "bilinear", half=R)
 
 
 def conv(*ks) -> np.ndarray:
