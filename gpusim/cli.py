@@ -60,11 +60,9 @@ def _cmd_reproduce(args) -> int:
         return _reproduce_levels(args)
     out_dir = _prepare_out(args.out) if args.out is not None else None
     if out_dir is not None:
-        from gpusim.html_reproduce import write_reproduction_page
         from gpusim.report import write_report
 
-        write_reproduction_page(write_report(out_dir, progress=not args.json),
-                                not_set_up_rows(MAIN_LEVEL), out_dir)
+        write_report(out_dir, progress=not args.json)
     level = args.level or MAIN_LEVEL
     rows = predict_rows(level, keep_evaluations=out_dir is not None) + not_set_up_rows(level)
     if args.json:
@@ -93,10 +91,6 @@ def _reproduce_levels(args) -> int:
     out_dir = _prepare_out(args.out) if args.out is not None else None
     if out_dir is not None:
         by_level = write_report(out_dir, progress=not args.json, levels=levels)
-        from gpusim.html_reproduce import write_reproduction_page
-        from gpusim.reproduce import not_set_up_rows
-
-        write_reproduction_page(by_level, not_set_up_rows(MAIN_LEVEL), out_dir)
     else:
         by_level = timed_levels(levels)
     runs = [by_level[lv] for lv in levels]

@@ -353,8 +353,9 @@ def ranking_section(data: ReportData) -> list[str]:
 
 def write_report(out: Path, progress: bool = True,
                  levels: list[str] | None = None) -> dict[str, LevelRun]:
-    """The report; ``levels`` (default: every level, always with the main one) are costed and
-    timed in this one run, and returned. The rows and frames are computed once
+    """The report (``reproduction.md``, ``reproduction.csv`` and the page ``index.html``);
+    ``levels`` (default: every level, always with the main one) are costed and timed in this
+    one run, and returned. The rows and frames are computed once
     (``report_data``) and every table and technique section reads them."""
     published = load_published()
     steps = tqdm(total=5, desc="reproduce", disable=not progress, unit="stage", leave=False)
@@ -468,4 +469,8 @@ def write_report(out: Path, progress: bool = True,
     steps.close()
     write_text(out / "reproduction.md", "\n".join(md))
     write_text(out / "reproduction.csv", pd.DataFrame(csv_rows).to_csv(index=False))
+    from gpusim.html_reproduce import write_reproduction_page
+    from gpusim.reproduce import not_set_up_rows
+
+    write_reproduction_page(by_level, not_set_up_rows(MAIN_LEVEL), out)
     return by_level
