@@ -40,8 +40,6 @@ import numpy as np
 
 from gpusim import cost, hiz_state
 from gpusim.budget import MemoryEstimate, frame_estimate
-from gpusim.cost import fetch
-from gpusim.cost import rsx as rsx_cost
 from gpusim.draw import Draw, RenderTarget, run_draw
 from gpusim.errors import GpusimError
 from gpusim.execute import run_graph
@@ -371,19 +369,6 @@ def run(p: Params, machine: Machine, level: str, listener=None) -> FrameResult:
 
 # -- counters ---------------------------------------------------------------------------------------
 
-def texture_memory_bytes(machine: Machine, run, level: str) -> int:
-    """A draw's texture bytes from memory as ``level`` counts them: the distinct cache lines of
-    its fetches' coordinates (scheduled levels, ``fetch.fetch_memory_bytes``) or the region its
-    fetches sample (``fetch.bound_sampled_bytes``, the raw-count level)."""
-    plan = cost.level_plan(machine, level)
-    if not plan.scheduled:
-        return fetch.bound_sampled_bytes(run)
-    prog = cost.program(run, machine)
-    lanes = int(machine["vector_px"]) if machine.gpu == "xenos" else rsx_cost.LINE_LANES
-    costs = fetch.fetch_costs(machine, run, prog.fetch_ops, plan.fetch_lines, lanes)
-    return fetch.fetch_memory_bytes(machine, run, costs)
-
-
 def counters(frame: FrameResult, ev: Evaluation, machine: Machine, level: str) -> dict:
     """The blur passes' byte and tap counters (see the module), per pass and summed."""
     by_pass = {pc.name: pc for pc in frame.passes}
@@ -392,7 +377,7 @@ def counters(frame: FrameResult, ev: Evaluation, machine: Machine, level: str) -
         if ep.name not in ev.blur_names or ep.name not in by_pass:
             continue
         r = ep.run
-        tex = texture_memory_bytes(machine, r, level)
+        tex = cost.texture_memory_bytes(machine, r, level)
         rop_b = int(sum(rop.target_bytes(rop.rop_work(r)).values()))
         res = [s for s in by_pass[ep.name].steps if s.kind == "resolve"]
         res_mem = int(sum(s.counts.get("memory_bytes", 0) for s in res))

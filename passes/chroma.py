@@ -41,8 +41,6 @@ import numpy as np
 
 from gpusim import cost
 from gpusim.budget import MemoryEstimate, frame_estimate
-from gpusim.cost import fetch as cost_fetch
-from gpusim.cost.rsx import LINE_LANES
 from gpusim.draw import Draw, RenderTarget, run_draw
 from gpusim.errors import GpusimError
 from gpusim.execute import run_graph
@@ -361,16 +359,8 @@ def frame_graph(p: Params, machine: Machine | None = None) -> tuple[FrameGraph, 
 def run_bytes(machine: Machine, level: str, run) -> tuple[int, int]:
     """(texture bytes read from memory, target bytes the draw's ROP writes to memory) of one
     evaluated draw, as the costing counts them (RSX; on Xenos the ROP writes EDRAM: 0)."""
-    plan = cost.level_plan(machine, level)
-    prog = cost.program(run, machine)
-    lanes = int(machine["vector_px"]) if machine.has_edram else LINE_LANES
-    if plan.scheduled:
-        read = cost_fetch.fetch_memory_bytes(machine, run, cost_fetch.fetch_costs(
-            machine, run, prog.fetch_ops, plan.fetch_lines, lanes))
-    else:
-        read = cost_fetch.bound_sampled_bytes(run)
     written = 0 if machine.has_edram else int(sum(rop.target_bytes(rop.rop_work(run)).values()))
-    return int(read), written
+    return cost.texture_memory_bytes(machine, run, level), written
 
 
 def pass_bytes(frame: FrameResult, passes: tuple[ChromaPass, ...]) -> dict[str, dict[str, int]]:

@@ -27,7 +27,7 @@ from gpusim.shader.formats import Format
 from gpusim.units import setup
 
 __all__ = ["GPUS", "REAL_LINE_LEVELS", "cost_draw", "cost_resolve", "costing", "level_plan",
-           "program", "program_key", "schedule", "uses_real_lines"]
+           "program", "program_key", "schedule", "texture_memory_bytes", "uses_real_lines"]
 
 GPUS: dict[str, ModuleType] = {"xenos": xenos, "rsx": rsx}
 
@@ -72,6 +72,21 @@ def program(run: DrawRun, machine: Machine):
 def schedule(trace: ir.Trace, machine: Machine):
     """The machine's scheduled program for a trace (not kept anywhere)."""
     return costing(machine).scheduler.schedule(trace, machine)
+
+
+def texture_memory_bytes(machine: Machine, run: DrawRun, level: str) -> int:
+    """A draw's texture bytes from memory as ``level`` counts them: the distinct cache lines of
+    its fetches' coordinates, dealt in the GPU costing's own lanes (scheduled levels,
+    ``fetch.fetch_memory_bytes``), or the region its fetches sample (``fetch.bound_sampled_bytes``,
+    the raw-count level). For techniques whose rows are byte counts."""
+    from gpusim.cost import fetch
+
+    plan = level_plan(machine, level)
+    if not plan.scheduled:
+        return int(fetch.bound_sampled_bytes(run))
+    lanes = int(machine["vector_px"]) if machine.gpu == "xenos" else rsx.LINE_LANES
+    costs = fetch.fetch_costs(machine, run, program(run, machine).fetch_ops, plan.fetch_lines, lanes)
+    return int(fetch.fetch_memory_bytes(machine, run, costs))
 
 
 def cost_draw(machine: Machine, run: DrawRun, level: str, *, listener=None) -> DrawCost:
