@@ -158,7 +158,7 @@ def test_a_row_metric_named_like_a_parameter_is_refused():
 
     from gpusim.errors import GpusimError
     from gpusim.rows import Row
-    from gpusim.sweep.run import check_metric_names
+    from gpusim.sweep.spec import check_metric_names
 
     @dataclass(frozen=True)
     class Params:

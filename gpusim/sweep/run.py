@@ -15,7 +15,6 @@ import dataclasses
 import time
 from collections import defaultdict
 
-from gpusim.errors import GpusimError
 from gpusim.machines import Machine
 from gpusim.sweep.spec import MACHINE_AXIS, Point
 
@@ -36,19 +35,8 @@ def point_head(point: Point) -> dict:
     return head
 
 
-def check_metric_names(tech) -> None:
-    """One line for a row metric named like one of the technique's parameters: both are columns
-    of a sweep's results, and the metric would overwrite the parameter's value silently."""
-    fields = {f.name for f in dataclasses.fields(tech.Params)}
-    clash = sorted({r.metric for r in tech.ROWS} & fields)
-    if clash:
-        raise GpusimError(f"technique {tech.NAME}: row metric {clash[0]!r} is also a parameter "
-                          f"name; rename the metric so the sweep's columns stay apart")
-
-
 def frame_columns(tech, frame) -> dict:
     """The cost columns of a frame (see the module docstring)."""
-    check_metric_names(tech)
     row = {"total_ms": frame.total_ms, "total_clk": int(frame.total_clk),
            "stall_clk": int(sum(s.stall_clk for s in frame.steps))}
     for p in frame.passes:

@@ -239,6 +239,7 @@ def parse_spec(doc: dict, where: str, default_name: str = "sweep",
     reserved = set(fields) & set(RESERVED_COLUMNS)
     if reserved:  # a guard for future techniques: parameter columns sit beside the result columns
         raise GpusimError(f"{where}: technique parameter(s) {sorted(reserved)} clash with result columns")
+    check_metric_names(tech)
 
     machines = _names(doc, "machine", "machines", where)
     if machines is None:
@@ -333,6 +334,16 @@ def parse_spec(doc: dict, where: str, default_name: str = "sweep",
     ms = tuple(sorted((k, float(v)) for k, v in machine_set.items()))
     return SweepSpec(name, tech_ref, tuple(machines), tuple(levels), tuple(axes), mode,
                      samples if mode == "random" else None, seed, ms, str(desc))
+
+
+def check_metric_names(tech) -> None:
+    """One line for a row metric named like one of the technique's parameters: both are columns
+    of a sweep's results, and the metric would overwrite the parameter's value silently."""
+    fields = {f.name for f in dataclasses.fields(tech.Params)}
+    clash = sorted({r.metric for r in tech.ROWS} & fields)
+    if clash:
+        raise GpusimError(f"technique {tech.NAME}: row metric {clash[0]!r} is also a parameter "
+                          f"name; rename the metric so the sweep's columns stay apart")
 
 
 def _decode(spec: SweepSpec, flat: int, index: int) -> Point:
