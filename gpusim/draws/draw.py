@@ -18,6 +18,7 @@ from gpusim.draws import capabilities, draw_checks, hiz_state, render_state, vie
 from gpusim.draws import interpolants as interpolation
 from gpusim.shader import ir, mips
 from gpusim.shader.formats import Format
+from gpusim.shader.compiler import run as compiled
 from gpusim.shader.lang import eval_shader, trace_shader
 from gpusim.units.coverage import Coverage
 
@@ -329,12 +330,19 @@ def run_draw(draw: Draw, trace: ir.Trace | None = None, programs: dict | None = 
     what it covers (less the tiles the coarse test rejects) and writes the pixels that pass
     (``DrawRun.rop_mask``). What is written, and the buffer after, do not depend on it."""
     viewport_targets.check_sizes(draw)
+    prog = compiled.program(draw.name, draw.shader, draw.textures, **draw.params)
     if trace is None:
-        trace = trace_shader(draw.name, draw.shader, draw.textures, **draw.params)
+        trace = prog.trace if prog is not None else trace_shader(draw.name, draw.shader, draw.textures,
+                                                                  **draw.params)
     alu_fp16, fp16_held = capabilities.alu_fp16_for(draw.name, trace, alu_fp16, machine)
-    sh = eval_shader(draw.name, draw.shader, draw.textures, draw.texels,
-                     draw.coverage.width, draw.coverage.height, draw.viewport,
-                     alu_fp16=alu_fp16, interps=interpolation.per_pixel(draw), **draw.params)
+    interps = interpolation.per_pixel(draw)
+    sh = None if prog is None else compiled.evaluate(
+        prog, draw.textures, draw.texels, draw.coverage.width, draw.coverage.height, draw.viewport,
+        alu_fp16=alu_fp16, interps=interps)
+    if sh is None:
+        sh = eval_shader(draw.name, draw.shader, draw.textures, draw.texels,
+                         draw.coverage.width, draw.coverage.height, draw.viewport,
+                         alu_fp16=alu_fp16, interps=interps, **draw.params)
     executed = executed_fetches(draw.name, trace, len(sh.fetch_coords))
     tests = _tests(draw, sh.outputs)
     early_z, early_held = capabilities.early_z_for(draw.name, draw.state, sh.outputs, early_z, machine)

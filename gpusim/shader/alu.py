@@ -78,6 +78,13 @@ def to_half(x: np.ndarray) -> np.ndarray:
         return np.asarray(x, np.float32).astype(np.float16).astype(np.float32)
 
 
+def _at_fp64(f, a):
+    """``f`` of float32 ``a`` computed in float64 and rounded to float32: a log2 or exp2 whose
+    bits do not depend on the CPU (numpy's float32 ones take the machine's SIMD paths, which
+    differ from libm's in the last bit) and equal a compiled kernel's (``gpusim.shader.compiler``)."""
+    return f(a.astype(np.float64)).astype(np.float32)
+
+
 def _rsq(a):
     return 1.0 / np.sqrt(np.maximum(np.abs(a), np.float32(1e-38)))
 
@@ -164,8 +171,8 @@ ALU_EVAL: dict[str, Callable] = {
     "frc": lambda a: a - np.floor(a),
     "rcp": lambda a: _finite(np.divide(np.float32(1.0), a)),
     "rsq": _rsq,
-    "log": lambda a: np.log2(np.maximum(np.abs(a), np.float32(1e-38))),
-    "exp": lambda a: np.exp2(np.minimum(a, np.float32(127.0))),
+    "log": lambda a: _at_fp64(np.log2, np.maximum(np.abs(a), np.float32(1e-38))),
+    "exp": lambda a: _at_fp64(np.exp2, np.minimum(a, np.float32(127.0))),
     "mov": lambda a: a,
     "sat": _saturate,
     "abs": np.abs,

@@ -163,31 +163,48 @@ def _fix(i, size, wrap):
 
 @njit(cache=True, inline="always")
 def _texel(texels, iv, iu, c, border, bc):
-    """Texel (iv, iu) channel ``c``; with ``border`` an index outside the texture reads the
-    border colour ``bc[c]`` (indices then come unclamped)."""
+    """Texel (iv, iu) channel ``c`` (the last channel for a ``c`` past it: its value then goes
+    unused); with ``border`` an index outside the texture reads the border colour ``bc``
+    (indices then come unclamped)."""
+    h, w, nc = texels.shape
     if border:
-        h, w = texels.shape[0], texels.shape[1]
         if iu < 0 or iv < 0 or iu >= w or iv >= h:
-            return bc[c]
-    return texels[iv, iu, c]
+            return bc
+    return texels[iv, iu, c if c < nc else nc - 1]
 
 
 @njit(cache=True, inline="always")
-def _fetch_pixel(p, uv, scale_u, scale_v, off_u, off_v, bind_w, bind_h, texels, bilinear, wrap,
-                 signed, border, bc, cu, cv, out):
-    """Pixel ``p`` of ``_fetch_kernel``: writes only ``cu[p]``, ``cv[p]`` and ``out[p]`` (the
-    serial and parallel loops share it, so they compute the same bits). ``border``: clamped
-    addressing whose taps outside the texture read ``bc``."""
+def _point(texels, iv, iu, c, border, bc, signed):
+    t = _texel(texels, iv, iu, c, border, bc)
+    return t * np.float32(2.0) - np.float32(1.0) if signed else t
+
+
+@njit(cache=True, inline="always")
+def _bilinear(texels, iv0, iv1, iu0, iu1, fu, fv, gu, gv, c, border, bc, signed):
+    top = _texel(texels, iv0, iu0, c, border, bc) * gu + _texel(texels, iv0, iu1, c, border, bc) * fu
+    bot = _texel(texels, iv1, iu0, c, border, bc) * gu + _texel(texels, iv1, iu1, c, border, bc) * fu
+    t = top * gv + bot * fv
+    return t * np.float32(2.0) - np.float32(1.0) if signed else t
+
+
+@njit(cache=True, inline="always")
+def fetch_texel(uu, vv, scale_u, scale_v, off_u, off_v, bind_w, bind_h, texels, bilinear, wrap,
+                signed, border, b0, b1, b2, b3):
+    """One fetch at one pixel whose coordinate is ``uu``, ``vv`` (float32, [0, 1] units):
+    returns the float32 texel-space (u, v) the address unit sees and the texel's four channels
+    (channels past the texture's repeat its last: unused). Every fetch kernel calls it (the
+    per-fetch loops below and a compiled shader's samplers), so they all compute the same bits.
+    ``border``: clamped addressing whose taps outside the texture read ``b0`` .. ``b3``. Only
+    scalars and the texels pass in and out: a call costs no reference counting."""
     h, w, nc = texels.shape
     scale = float(1 << BILINEAR_WEIGHT_BITS)
     inv_scale = 1.0 / scale  # a power of two: multiplying by it is dividing, exactly
     one = np.float32(1.0)
-    two = np.float32(2.0)
     fw, fh = float(w), float(h)
-    u = _address(np.float64(uv[p, 0]) * scale_u + off_u, float(bind_w), wrap)
-    v = _address(np.float64(uv[p, 1]) * scale_v + off_v, float(bind_h), wrap)
-    cu[p] = np.float32(u)
-    cv[p] = np.float32(v)
+    u = _address(np.float64(uu) * scale_u + off_u, float(bind_w), wrap)
+    v = _address(np.float64(vv) * scale_v + off_v, float(bind_h), wrap)
+    cu = np.float32(u)
+    cv = np.float32(v)
     if not (bind_w == w and bind_h == h):
         u = _address(u, fw, wrap)
         v = _address(v, fh, wrap)
@@ -200,10 +217,10 @@ def _fetch_pixel(p, uv, scale_u, scale_v, off_u, off_v, bind_w, bind_h, texels, 
         if not border:
             iu = _fix(iu, w, wrap)
             iv = _fix(iv, h, wrap)
-        for c in range(nc):
-            t = _texel(texels, iv, iu, c, border, bc)
-            out[p, c] = t * two - one if signed else t
-        return
+        return (cu, cv, _point(texels, iv, iu, 0, border, b0, signed),
+                _point(texels, iv, iu, 1, border, b1, signed),
+                _point(texels, iv, iu, 2, border, b2, signed),
+                _point(texels, iv, iu, 3, border, b3, signed))
     su = u - 0.5
     sv = v - 0.5
     fu0 = np.floor(su)
@@ -221,11 +238,28 @@ def _fetch_pixel(p, uv, scale_u, scale_v, off_u, off_v, bind_w, bind_h, texels, 
         iv0 = _fix(iv0, h, wrap)
     gu = one - fu
     gv = one - fv
-    for c in range(nc):
-        top = _texel(texels, iv0, iu0, c, border, bc) * gu + _texel(texels, iv0, iu1, c, border, bc) * fu
-        bot = _texel(texels, iv1, iu0, c, border, bc) * gu + _texel(texels, iv1, iu1, c, border, bc) * fu
-        t = top * gv + bot * fv
-        out[p, c] = t * two - one if signed else t
+    return (cu, cv, _bilinear(texels, iv0, iv1, iu0, iu1, fu, fv, gu, gv, 0, border, b0, signed),
+            _bilinear(texels, iv0, iv1, iu0, iu1, fu, fv, gu, gv, 1, border, b1, signed),
+            _bilinear(texels, iv0, iv1, iu0, iu1, fu, fv, gu, gv, 2, border, b2, signed),
+            _bilinear(texels, iv0, iv1, iu0, iu1, fu, fv, gu, gv, 3, border, b3, signed))
+
+
+@njit(cache=True, inline="always")
+def _fetch_pixel(p, uv, scale_u, scale_v, off_u, off_v, bind_w, bind_h, texels, bilinear, wrap,
+                 signed, border, bc, cu, cv, out):
+    """Pixel ``p`` of ``_fetch_kernel``: writes only ``cu[p]``, ``cv[p]`` and ``out[p]`` (the
+    serial and parallel loops share it, so they compute the same bits)."""
+    nc = out.shape[1]
+    cu[p], cv[p], t0, t1, t2, t3 = fetch_texel(
+        uv[p, 0], uv[p, 1], scale_u, scale_v, off_u, off_v, bind_w, bind_h, texels, bilinear,
+        wrap, signed, border, bc[0], bc[min(1, nc - 1)], bc[min(2, nc - 1)], bc[min(3, nc - 1)])
+    out[p, 0] = t0
+    if nc > 1:
+        out[p, 1] = t1
+    if nc > 2:
+        out[p, 2] = t2
+    if nc > 3:
+        out[p, 3] = t3
 
 
 @njit(cache=True)
@@ -301,3 +335,41 @@ def pcf(depth: np.ndarray, u: np.ndarray, v: np.ndarray, ref: np.ndarray) -> np.
     top = (l10 - l00) * fu + l00
     bot = (l11 - l01) * fu + l01
     return ((bot - top) * fv + top).astype(np.float32)[..., None]
+
+
+@njit(cache=True, error_model="numpy")
+def _pcf_axis(c, size):
+    """``_axis`` of one clamped bilinear coordinate: the two texel indices and the weight of
+    the second at ``BILINEAR_WEIGHT_BITS`` of fraction."""
+    scale = float(1 << BILINEAR_WEIGHT_BITS)
+    s = c - 0.5
+    f0 = np.floor(s)
+    f = np.float32(np.rint((s - f0) * scale) / scale)
+    i0 = np.int64(f0)
+    return _fix(i0, size, False), _fix(i0 + 1, size, False), f
+
+
+@njit(cache=True, error_model="numpy")
+def pcf_texel(uu, vv, ref, scale_u, scale_v, off_u, off_v, bind_w, bind_h, depth):
+    """``pcf`` at one pixel, with the coordinate arithmetic of ``EvalBackend._compare_fetch``:
+    ``uu``, ``vv`` in [0, 1] units scaled by the bound size and moved by the offset (float64),
+    ``ref`` the receiver's depth; ``depth`` (H, W, 1) float32. Returns the float32 texel-space
+    (u, v) recorded and the filtered value."""
+    h, w = depth.shape[0], depth.shape[1]
+    u = _address(np.float64(uu) * scale_u + off_u, float(bind_w), False)
+    v = _address(np.float64(vv) * scale_v + off_v, float(bind_h), False)
+    cu = np.float32(u)
+    cv = np.float32(v)
+    u = _address(u, float(w), False)
+    v = _address(v, float(h), False)
+    iu0, iu1, fu = _pcf_axis(u, w)
+    iv0, iv1, fv = _pcf_axis(v, h)
+    one = np.float32(1.0)
+    r = ref if ref != ref or ref < one else one
+    l00 = np.float32(1.0) if r <= depth[iv0, iu0, 0] else np.float32(0.0)
+    l10 = np.float32(1.0) if r <= depth[iv0, iu1, 0] else np.float32(0.0)
+    l01 = np.float32(1.0) if r <= depth[iv1, iu0, 0] else np.float32(0.0)
+    l11 = np.float32(1.0) if r <= depth[iv1, iu1, 0] else np.float32(0.0)
+    top = (l10 - l00) * fu + l00
+    bot = (l11 - l01) * fu + l01
+    return cu, cv, (bot - top) * fv + top

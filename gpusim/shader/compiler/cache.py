@@ -1,0 +1,51 @@
+"""Compiled kernels, once per source: in this process a dictionary, across processes a file per
+kernel in the kernel directory, whose numba cache (``cache=True``) sits beside it, so a kernel
+compiled by one run of gpusim is loaded, not compiled, by the next.
+
+The directory is ``$GPUSIM_KERNEL_CACHE``, else ``$XDG_CACHE_HOME/gpusim/kernels``, else
+``~/.cache/gpusim/kernels``. A kernel's file is named by the hash of its source, written to a
+temporary name and moved into place, so processes compiling one kernel at once (``gpusim
+sweep`` workers, test workers) each find a whole file.
+"""
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import os
+import sys
+import tempfile
+from pathlib import Path
+from typing import Callable
+
+_LOADED: dict[str, Callable] = {}
+
+
+def kernel_dir() -> Path:
+    given = os.environ.get("GPUSIM_KERNEL_CACHE")
+    if given:
+        return Path(given)
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "gpusim" / "kernels"
+
+
+def kernel(source: str) -> Callable:
+    """The ``kernel`` function of module ``source``, compiled (or loaded from numba's cache)."""
+    key = hashlib.sha256(source.encode()).hexdigest()[:24]
+    fn = _LOADED.get(key)
+    if fn is not None:
+        return fn
+    folder = kernel_dir()
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"k_{key}.py"
+    if not path.exists() or path.read_text() != source:
+        fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
+        with os.fdopen(fd, "w") as f:
+            f.write(source)
+        os.replace(tmp, path)
+    name = f"gpusim_kernel_{key}"
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module  # numba's cache finds the kernel's module by name
+    spec.loader.exec_module(module)
+    fn = _LOADED[key] = module.kernel
+    return fn

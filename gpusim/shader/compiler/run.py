@@ -1,0 +1,105 @@
+"""A draw evaluated by its shader's compiled kernel: the arguments laid out, the kernel called,
+and what ``EvalBackend`` gives read back out of its arrays.
+
+``ENGINE_ENV`` chooses the evaluation: ``compiled`` (the default) or ``interpreter`` (the
+reference, ``EvalBackend``). A shader the compiler leaves out (``record.Unsupported``: a
+mip-mapped or non-float32 texture, batched constants, a loop carrying something other than
+shader values, an export in a loop) is evaluated by the interpreter either way.
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gpusim.errors import GpusimError
+from gpusim.shader import ir, mips
+from gpusim.shader.alu import register_dtype
+from gpusim.shader.compiler import cache
+from gpusim.shader.compiler.codegen import kernel_source
+from gpusim.shader.compiler.record import Program, Unsupported, record_program
+from gpusim.shader.evaluate import EvalBackend
+
+ENGINE_ENV = "GPUSIM_SHADER_ENGINE"
+ENGINES = ("compiled", "interpreter")
+
+
+def engine() -> str:
+    """The evaluation ``ENGINE_ENV`` names (``compiled`` unless it says otherwise)."""
+    name = os.environ.get(ENGINE_ENV, "compiled")
+    if name not in ENGINES:
+        raise GpusimError(f"{ENGINE_ENV}={name!r} is not a shader engine (known: {', '.join(ENGINES)})")
+    return name
+
+
+@dataclass
+class Evaluated:
+    """What a compiled evaluation gives, as ``EvalBackend`` names it."""
+
+    outputs: dict[int, np.ndarray]
+    fetch_coords: list[tuple[np.ndarray, np.ndarray]]
+    a0_indices: dict[int, list[np.ndarray]] = field(default_factory=dict)
+    branch_masks: dict[int, list[np.ndarray]] = field(default_factory=dict)
+    fetch_coarse: dict[int, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+
+
+def program(name: str, shader, textures: dict[str, ir.TextureBinding], **params) -> Program | None:
+    """The shader recorded for compiling (its ``trace`` the DAG the schedulers cost), or None
+    when it is not compiled (the interpreter engine, or a construct left out)."""
+    if engine() != "compiled":
+        return None
+    try:
+        return record_program(name, shader, textures, **params)
+    except Unsupported:
+        return None
+
+
+def _texels(prog: Program, name: str, b: ir.TextureBinding, data) -> np.ndarray:
+    if isinstance(data, (list, tuple)):
+        data = mips.chain_of(b, data)[0]
+    data = np.asarray(data)
+    if data.ndim != 3 or data.dtype != np.float32 or data.shape[2] != b.format.channels:
+        raise Unsupported(f"texture {name} of shape {data.shape} and type {data.dtype}")
+    return data
+
+
+def evaluate(prog: Program, textures, texels: dict[str, np.ndarray], width: int, height: int,
+             viewport=None, *, alu_fp16: bool = False, interps=None) -> Evaluated | None:
+    """``prog`` evaluated over a ``width`` x ``height`` draw as ``EvalBackend`` would (its
+    arguments), or None when one of its inputs is not one the kernel takes."""
+    trace = prog.trace
+    try:
+        source, layout = kernel_source(prog, bool(alu_fp16))
+        ops = {op.id: op for op in trace.ops}
+        tex = [_texels(prog, name, textures[name], texels[name]) for name in layout.textures]
+    except Unsupported:
+        return None
+    fn = cache.kernel(source)
+    shape = (height, width)
+    ev = EvalBackend(trace.name, textures, texels, width, height, viewport, alu_fp16=alu_fp16,
+                     interps=interps)
+    ins = [np.asarray(ev.interp(*trace.interps[k]).data, np.float32) for k in layout.interps]
+    loops = np.array([(lp.count, lp.start, lp.step) for lp in trace.loops] or [(0, 0, 0)], np.int64)
+    fb = np.zeros((max(len(layout.fetches), 1), 4), np.float64)
+    bc = np.zeros((max(len(layout.fetches), 1), 4), np.float32)
+    for k, oid in enumerate(layout.fetches):
+        op = ops[oid]
+        fb[k] = (op.texture.width, op.texture.height, op.offset_texels[0], op.offset_texels[1])
+        if op.address == "border":
+            bc[k] = op.border
+    outs = {t: np.empty(shape + (comps,), np.float32) for t, comps in layout.targets}
+    entries = len(trace.executed_fetches())
+    cu = np.empty((entries,) + shape, np.float32)
+    cv = np.empty((entries,) + shape, np.float32)
+    a0 = {}
+    for r in prog.reads:
+        if r.mode == "a0":
+            a0[r.read_id] = np.empty((trace.loop_trips(r.at_loop),) + shape, register_dtype(r.registers))
+    masks = {b.id: np.empty((trace.loop_trips(b.loop),) + shape, np.bool_) for b in trace.branches}
+    rows = np.broadcast_to(np.zeros(1, np.int32), shape) if height and width else np.zeros(shape, np.int32)
+    fn(prog.const_values[None], rows, loops, fb, bc, *ins, *tex, *outs.values(), cu, cv,
+       *(a0[r] for r in layout.a0_reads), *(masks[b] for b in layout.branches))
+    return Evaluated(outs, [(cu[e], cv[e]) for e in range(entries)],
+                     {r: list(a) for r, a in a0.items() if len(a)},
+                     {b: list(m) for b, m in masks.items() if len(m)})
