@@ -13,6 +13,7 @@ Every call takes an optional ``listener`` (``listen.CostListener``): it is told 
 """
 from __future__ import annotations
 
+import contextlib
 from dataclasses import replace
 from types import ModuleType
 
@@ -20,8 +21,8 @@ from gpusim.cost import fetch, listen, rsx, xenos
 from gpusim.cost.finish import finish
 from gpusim.cost.levels import LEVELS, check_level
 from gpusim.cost.plan import LevelPlan
-from gpusim.draws import capabilities
-from gpusim.draws.draw import DrawRun
+from gpusim.draws import capabilities, evaluation
+from gpusim.draws.draw import DrawRun, LineCache
 from gpusim.errors import GpusimError
 from gpusim.machines import Machine
 from gpusim.records.draw_cost import DrawCost
@@ -29,9 +30,9 @@ from gpusim.shader import ir
 from gpusim.shader.formats import Format
 from gpusim.units import setup
 
-__all__ = ["GPUS", "REAL_LINE_LEVELS", "cost_draw", "cost_resolve", "costing", "level_plan",
-           "program", "program_key", "schedule", "texture_memory_bytes", "uses_real_lines",
-           "with_units"]
+__all__ = ["GPUS", "REAL_LINE_LEVELS", "as_costed", "cost_draw", "cost_resolve", "costing",
+           "evaluates_pixels", "evaluation_for", "level_plan", "program", "program_key",
+           "schedule", "texture_memory_bytes", "uses_real_lines", "with_units"]
 
 GPUS: dict[str, ModuleType] = {"xenos": xenos, "rsx": rsx}
 
@@ -57,6 +58,39 @@ def level_plan(machine: Machine, level: str) -> LevelPlan:
 def uses_real_lines(machine: Machine, level: str) -> bool:
     """Whether ``level`` costs ``machine``'s fetches from the cache lines of their coordinates."""
     return level_plan(machine, level).fetch_lines
+
+
+def evaluates_pixels(level: str) -> bool:
+    """Whether ``level`` reads what evaluating a draw's pixels gives on some GPU (its plan's
+    ``pixels``): the levels that do not are run traced only (``evaluation_for``)."""
+    check_level(level)
+    return any(level in m.LEVELS and m.LEVELS[level].pixels for m in GPUS.values())
+
+
+def evaluation_for(level: str) -> contextlib.AbstractContextManager:
+    """The block's draws evaluated as ``level`` needs them: their pixels computed where the
+    level reads them (``evaluates_pixels``), else traced only (``gpusim.draws.evaluation``).
+    Where gpusim runs a technique at a level (``gpusim run``, ``sweep``, ``reproduce``,
+    ``extremes``) it runs it inside this block."""
+    return evaluation.evaluating(evaluates_pixels(level))
+
+
+def as_costed(run: DrawRun, plan: LevelPlan) -> DrawRun:
+    """``run`` as ``plan`` reads it: itself at a level that reads pixels (a traced-only run there
+    is refused: its costs would be of pixels it never computed); at a level that does not, a
+    view without the evaluation's fetch coordinates, branch masks and a0 indices, so that an
+    evaluated run and a traced-only one of the same draw cost the same (both sides of every
+    branch, each texture's footprint)."""
+    if plan.pixels:
+        if not run.evaluated:
+            raise GpusimError(f"draw {run.draw.name}: traced without its pixels "
+                              f"(gpusim.draws.evaluation) but costed at a level that reads them: "
+                              f"run it under costing.evaluation_for(level)")
+        return run
+    if not run.evaluated:
+        return run
+    return replace(run, fetch_coords=[], fetch_entry_ops=(), a0_indices={}, branch_masks={},
+                   fetch_coarse={}, lines=LineCache(), evaluated=False)
 
 
 REAL_LINE_LEVELS = tuple(lv for lv in LEVELS
@@ -86,6 +120,7 @@ def texture_memory_bytes(machine: Machine, run: DrawRun, level: str) -> int:
     capabilities than ``machine``'s is refused, as by ``cost_draw``."""
     plan = level_plan(machine, level)
     capabilities.check_costed_on(machine, run)
+    run = as_costed(run, plan)
     if not plan.scheduled:
         return int(fetch.bound_sampled_bytes(run))
     lanes = costing(machine).line_lanes(machine)
@@ -97,10 +132,12 @@ def cost_draw(machine: Machine, run: DrawRun, level: str, *, listener=None) -> D
     """The cost of a draw at ``level``; a draw that shades no pixel costs what its triangle
     setup, coarse test and ROP test spent (nothing for a quad no pixel of which is tested); a
     geometry draw's setup and coarse test are units of its record (``gpusim.units.setup``).
+    The run is read as the level reads it (``as_costed``).
     A run evaluated for capabilities ``machine`` lacks or has is refused
     (``gpusim.draws.capabilities.check_costed_on``). ``listener`` is told the record."""
     plan = level_plan(machine, level)
     capabilities.check_costed_on(machine, run)
+    told, run = run, as_costed(run, plan)
     if run.draw.coverage.pixels == 0:  # nothing shaded: what setup, the coarse test and ROP spent
         busy = setup.unshaded_busy(machine, run)
         counts = {"z_tested_px": run.tested_px} if busy.get("rop") else {}
@@ -113,7 +150,7 @@ def cost_draw(machine: Machine, run: DrawRun, level: str, *, listener=None) -> D
     if run.hiz is not None or run.hiz_tiles_touched:  # the draw met a coarse (Hi-Z / Hi-stencil) test
         cost = replace(cost, counts={**cost.counts, "hiz_tiles_rejected": run.hiz_tiles_rejected,
                                      "hiz_tiles_touched": run.hiz_tiles_touched})
-    listen.notify_draw(listener, machine, run, cost)
+    listen.notify_draw(listener, machine, told, cost)
     return cost
 
 

@@ -254,7 +254,9 @@ def sampled_footprint_bytes(run: DrawRun, name: str) -> int:
     ``texture.sampled_texels``), not the whole texture: a pass reading a small region of a
     large texture is charged that region, a full-screen pass at the texture's resolution the
     whole of it. A texture the shader never fetches costs nothing; one whose fetches have no
-    recorded coordinates keeps ``footprint_bytes``."""
+    recorded coordinates keeps ``footprint_bytes``, and in a run traced without its pixels
+    (``DrawRun.evaluated`` False: ``roofline`` and ``analytic``) at most one texel a tap of the
+    trace's fetches of it over the covered pixels: no coordinate says which region they read."""
     tex = run.draw.textures[name]
     cov = run.draw.coverage
     rects, taps, seen = [], 0, False
@@ -267,11 +269,22 @@ def sampled_footprint_bytes(run: DrawRun, name: str) -> int:
         rect = texture.sampled_rect(u, v, op.filter, tex, cov.mask)
         if rect is not None:
             rects.append(rect)
-            taps += cov.pixels * {"point": 1, "bilinear": 4}.get(op.filter, 4 if tex.levels == 1 else 8)
+            taps += cov.pixels * _taps(op.filter, tex)
     if not seen:
-        fetched = any(op.texture is not None and op.texture.name == name for op in run.trace.ops)
-        return footprint_bytes(run.draw, tex) if fetched else 0
+        ops = [op for op in run.trace.fetches() if op.texture is not None and op.texture.name == name]
+        if not ops:
+            return 0
+        whole = footprint_bytes(run.draw, tex)
+        if run.evaluated:
+            return whole
+        taps = sum(run.trace.loop_trips(op.loop) * _taps(op.filter, tex) for op in ops)
+        return min(whole, cov.pixels * taps * tex.format.bytes_per_texel)
     return texture.sampled_texels(rects, taps) * tex.format.bytes_per_texel
+
+
+def _taps(filt: str, tex: ir.TextureBinding) -> int:
+    """Texels one fetch of ``filt`` reads at most (a trilinear fetch of a mip-mapped texture: 8)."""
+    return {"point": 1, "bilinear": 4}.get(filt, 4 if tex.levels == 1 else 8)
 
 
 def bound_sampled_bytes(run: DrawRun) -> int:

@@ -16,7 +16,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from gpusim.cost import fetch, listen
-from gpusim.cost.costing import cost_draw, program, uses_real_lines
+from gpusim.cost.costing import as_costed, cost_draw, level_plan, program, uses_real_lines
 from gpusim.draws.draw import DrawRun, LineCache, LineKey
 from gpusim.machines import Machine
 from gpusim.cost.stream import stream_cost
@@ -79,7 +79,7 @@ def _split(ep: EvaluatedPass, tile_px: int) -> list[tuple[tuple[int, int], Evalu
                                branch_masks={b: [m[ys, xs] for m in ms] for b, ms in run.branch_masks.items()},
                                alu_fp16=run.alu_fp16, early_z=run.early_z,
                                fetch_coarse={e: (u[ys, xs], v[ys, xs]) for e, (u, v) in run.fetch_coarse.items()},
-                               exports_depth=run.exports_depth)
+                               exports_depth=run.exports_depth, evaluated=run.evaluated)
             out.append(((j, i), replace(ep, run=tile_run)))
     return out
 
@@ -181,7 +181,8 @@ def _cost_tiles(machine: Machine, ep: EvaluatedPass, tiles: list[EvaluatedPass],
         if not shared or listen.issue_room(listener) > 0 or not reads <= run.lines.a0.keys():
             costs.append(cost_draw(machine, run, level, listener=listener))
             continue
-        key = _tile_cost_key(run, line_reads)
+        key = _tile_cost_key(run if line_reads is not None else as_costed(run, level_plan(machine, level)),
+                             line_reads)
         cost = memo.get(key)
         if cost is None:
             memo[key] = cost = cost_draw(machine, run, level)

@@ -9,15 +9,20 @@ and a new GPU is a new module with its table. The fields:
 - ``fetch_lines``: cost each fetch from the cache lines of its real coordinates per shaded
   vector (and texture traffic from the distinct lines), else at its format's rate with the
   footprint of the region its recorded coordinates sample as traffic.
+- ``pixels``: the level reads what evaluating the draw's pixels gives (fetch coordinates, branch
+  masks, a0 indices); without it the level's runs are traced only (``gpusim.draws.evaluation``)
+  and every run, evaluated or not, is costed from its trace and coverage alone
+  (``gpusim.cost.costing.as_costed``).
 - ``issue``: ``"throughput"`` busy clocks per unit (with the occupancy's latency bound where
   the GPU has one and the counts are scheduled), or ``"simulated"``: the event-driven issue of
   ``units.issue``.
 
 Dynamic branches (``sh.branch``): the raw counts (``roofline``) count every op of both sides
-once, as a spreadsheet reading the source would, with no control instructions; every scheduled
-level (``analytic`` on) costs each side per branch granule from the evaluated condition masks
-(a granule runs a side when any of its pixels takes it, both when it diverges), the
-scheduled control instructions included (``gpusim.cost.branch``).
+once, as a spreadsheet reading the source would, with no control instructions; ``analytic``
+(scheduled, no pixels) every granule runs both sides, the scheduled control instructions
+included; the levels with pixels (``vector`` on) cost each side per branch granule from the
+evaluated condition masks (a granule runs a side when any of its pixels takes it, both when it
+diverges: ``gpusim.cost.branch``).
 
 A GPU with more to ask adds fields in a subclass of its own (``gpusim.cost.xenos.XenosPlan``:
 waterfall, memory client caps, resolve set-up).
@@ -40,6 +45,7 @@ class LevelPlan:
     counts: str
     fetch_lines: bool
     issue: str
+    pixels: bool
 
     def __post_init__(self):
         if self.counts not in COUNTS or self.issue not in ISSUE:
@@ -47,6 +53,8 @@ class LevelPlan:
                               f"issue {self.issue!r} (known: {', '.join(ISSUE)})")
         if self.counts == "raw" and (self.fetch_lines or self.issue != "throughput"):
             raise GpusimError("level plan: raw counts have no program to find lines or issue on")
+        if self.fetch_lines and not self.pixels:
+            raise GpusimError("level plan: real cache lines need the evaluated fetch coordinates")
 
     @property
     def scheduled(self) -> bool:

@@ -26,10 +26,10 @@ from gpusim.units import alu, issue, memory, rop, texture
 from gpusim.units.coverage import VECTOR_EDGE_PX, Coverage
 
 LEVELS: dict[str, LevelPlan] = {
-    "roofline": LevelPlan(counts="raw", fetch_lines=False, issue="throughput"),
-    "analytic": LevelPlan(counts="scheduled", fetch_lines=False, issue="throughput"),
-    "vector": LevelPlan(counts="scheduled", fetch_lines=True, issue="throughput"),
-    "cycle": LevelPlan(counts="scheduled", fetch_lines=True, issue="simulated"),
+    "roofline": LevelPlan(counts="raw", fetch_lines=False, issue="throughput", pixels=False),
+    "analytic": LevelPlan(counts="scheduled", fetch_lines=False, issue="throughput", pixels=False),
+    "vector": LevelPlan(counts="scheduled", fetch_lines=True, issue="throughput", pixels=True),
+    "cycle": LevelPlan(counts="scheduled", fetch_lines=True, issue="simulated", pixels=True),
 }
 
 SCHEDULE_KEYS = scheduler.SCHEDULE_KEYS

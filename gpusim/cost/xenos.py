@@ -42,16 +42,18 @@ class XenosPlan(LevelPlan):
         super().__post_init__()
         if self.waterfall and not self.scheduled:
             raise GpusimError("level plan: a waterfall needs the scheduled program's clauses")
+        if self.waterfall and not self.pixels:
+            raise GpusimError("level plan: a waterfall needs the evaluated a0 indices")
 
 
 LEVELS: dict[str, XenosPlan] = {
-    "roofline": XenosPlan(counts="raw", fetch_lines=False, issue="throughput",
+    "roofline": XenosPlan(counts="raw", fetch_lines=False, issue="throughput", pixels=False,
                           waterfall=False, client_caps=False, resolve_setup=False),
-    "analytic": XenosPlan(counts="scheduled", fetch_lines=False, issue="throughput",
+    "analytic": XenosPlan(counts="scheduled", fetch_lines=False, issue="throughput", pixels=False,
                           waterfall=False, client_caps=True, resolve_setup=True),
-    "vector": XenosPlan(counts="scheduled", fetch_lines=True, issue="throughput",
+    "vector": XenosPlan(counts="scheduled", fetch_lines=True, issue="throughput", pixels=True,
                         waterfall=True, client_caps=True, resolve_setup=True),
-    "cycle": XenosPlan(counts="scheduled", fetch_lines=True, issue="simulated",
+    "cycle": XenosPlan(counts="scheduled", fetch_lines=True, issue="simulated", pixels=True,
                        waterfall=True, client_caps=True, resolve_setup=True),
 }
 

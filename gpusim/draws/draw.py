@@ -14,7 +14,7 @@ from typing import Callable, NamedTuple
 import numpy as np
 
 from gpusim.errors import GpusimError
-from gpusim.draws import capabilities, draw_checks, hiz_state, render_state, viewport_targets
+from gpusim.draws import capabilities, draw_checks, evaluation, hiz_state, render_state, viewport_targets
 from gpusim.draws import interpolants as interpolation
 from gpusim.shader import ir, mips
 from gpusim.shader.formats import Format
@@ -284,6 +284,7 @@ class DrawRun:
     fetch_coarse: dict[int, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
     # entry -> the (u, v) of the coarser level a trilinear fetch of a mip-mapped texture also reads
     exports_depth: bool = False  # the shader exported the pixels' depth (oDepth)
+    evaluated: bool = True  # the shader was run on the pixels (False: traced only, ``evaluation``)
     _entries: dict[int, tuple[int, ...]] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
@@ -332,6 +333,8 @@ def run_draw(draw: Draw, trace: ir.Trace | None = None, programs: dict | None = 
     if trace is None:
         trace = trace_shader(draw.name, draw.shader, draw.textures, **draw.params)
     alu_fp16, fp16_held = capabilities.alu_fp16_for(draw.name, trace, alu_fp16, machine)
+    if not evaluation.pixels():
+        return traced_run(draw, trace, programs, fp16_held, early_z, machine)
     sh = eval_shader(draw.name, draw.shader, draw.textures, draw.texels,
                      draw.coverage.width, draw.coverage.height, draw.viewport,
                      alu_fp16=alu_fp16, interps=interpolation.per_pixel(draw), **draw.params)
@@ -368,6 +371,43 @@ def run_draw(draw: Draw, trace: ir.Trace | None = None, programs: dict | None = 
             run.draw = replace(draw, coverage=Coverage(draw.coverage.width, draw.coverage.height, written))
     elif draw.hiz is not None:
         run.hiz = draw.hiz
+    return run
+
+
+def traced_run(draw: Draw, trace: ir.Trace, programs: dict | None, alu_fp16: bool | None,
+               early_z: bool | None, machine) -> DrawRun:
+    """``run_draw`` without evaluating the shader (``evaluation.traced_only``): what a level
+    that counts the trace and the coverage reads, and no pixel. Assumed in place of what the
+    pixels would say: every covered pixel passes the alpha, stencil and depth tests (the
+    depth-stencil buffer and the coarse state are left as they were: the draw writes no depth),
+    no coarse (Hi-Z / Hi-stencil) tile is rejected, though the tiles it covers are tested; no
+    fetch coordinate, branch mask or a0 index is recorded (the costing takes both sides of a
+    branch and each texture's footprint); each target written holds what the draw says it held
+    (``dest``), else zeros. The capabilities are recorded as an evaluation would record them."""
+    exported = {o.target: None for o in trace.exports()}
+    _, early_held = capabilities.early_z_for(draw.name, draw.state, exported, early_z, machine)
+    outs = {}
+    for i, rt in enumerate(draw.targets):
+        if i not in exported:
+            continue
+        held = draw.dest.get(i)
+        if held is None and not rt.written:
+            continue
+        outs[i] = held if held is not None else np.zeros((rt.height, rt.width, rt.format.channels),
+                                                         np.float32)
+    run = DrawRun(draw, trace, outs, [], programs={} if programs is None else programs,
+                  exports_depth=render_state.ODEPTH in exported, fetch_entry_ops=(),
+                  alu_fp16=alu_fp16, early_z=early_held, evaluated=False)
+    st = draw.state
+    if st.alpha_test.active or st.uses_depth_stencil:
+        run.depth_stencil = draw.depth_stencil
+        run.tested_px = draw.coverage.pixels if draw.fragments_px is None else draw.fragments_px
+    if draw.hiz is not None:
+        run.hiz = draw.hiz
+        if st.uses_depth_stencil:
+            covered = np.ones((draw.coverage.height, draw.coverage.width), bool) \
+                if draw.coverage.mask is None else draw.coverage.mask
+            run.hiz_tiles_touched = hiz_state.tiles_touched(draw.hiz, covered)
     return run
 
 

@@ -233,6 +233,20 @@ def coarse_test(coarse: Coarse, state: render_state.RenderState, incoming: np.nd
     return CoarseTest(kept, int(rejected.sum()), int(touched.sum()))
 
 
+def tiles_touched(coarse: Coarse, covered: np.ndarray) -> int:
+    """The coarse tiles a draw covering ``covered`` (H, W) meets (``coarse_test``'s touched
+    count), from its coverage alone: what a level that evaluates no pixel charges the coarse test
+    with, none of them rejected (``gpusim.draws.draw.traced_run``)."""
+    part = coarse.z or coarse.stencil
+    if part is None:
+        return 0
+    shape = coarse.shape
+    if shape is not None and shape != covered.shape:
+        raise GpusimError(f"coarse state of a {shape[1]}x{shape[0]} screen against a "
+                          f"{covered.shape[1]}x{covered.shape[0]} draw")
+    return int(tiles.tile_any(covered, part.tile_w_px, part.tile_h_px).sum())
+
+
 def _tile_classes(hs: HiStencil, w: int, h: int) -> np.ndarray:
     if (hs.tile_w_px, hs.tile_h_px) != (w, h):
         raise GpusimError(f"coarse state: Hi-Z tiles {w}x{h} and Hi-stencil tiles "

@@ -77,8 +77,8 @@ from gpusim.technique.params import definition_problems
 from gpusim.technique.protocol import REQUIRED, Technique, default_metric
 
 __all__ = ["GROUP", "REQUIRED", "Technique", "TechniqueFault", "all_techniques", "check",
-           "check_frame", "default_metric", "forget", "get", "load_file", "names", "refresh",
-           "report_section", "report_sections", "resolve", "run_frame"]
+           "check_frame", "default_metric", "forget", "forget_everything", "get", "load_file",
+           "names", "refresh", "report_section", "report_sections", "resolve", "run_frame"]
 
 if TYPE_CHECKING:
     from gpusim.machines import Machine
@@ -269,11 +269,15 @@ def run_frame(tech: ModuleType, p, machine: Machine, level: str, listener=None) 
     """The frame of ``tech`` at parameters ``p`` on ``machine`` at ``level``, ``listener`` told
     every draw where its ``run`` takes one: the one place ``gpusim run``, ``sweep`` and
     ``extremes`` run a technique, so each meets a technique's bug (a file's exception, a return
-    that is not a whole frame) as the same ``TechniqueFault`` line."""
-    from gpusim.cost.listen import run_keywords  # numpy: deferred, so loading a technique's name starts fast
+    that is not a whole frame) as the same ``TechniqueFault`` line. Its draws are evaluated as
+    the level needs them (``gpusim.cost.costing.evaluation_for``: traced only at a level that
+    reads no pixel)."""
+    from gpusim.cost.costing import evaluation_for  # numpy: deferred, so loading a technique's
+    from gpusim.cost.listen import run_keywords  # name starts fast
 
     try:
-        frame = tech.run(p, machine, level, **run_keywords(tech.run, listener))
+        with evaluation_for(level):
+            frame = tech.run(p, machine, level, **run_keywords(tech.run, listener))
     except Exception as exc:
         failure = file_failure(tech, exc)
         if failure is None:
@@ -318,6 +322,24 @@ def forget(tech: ModuleType) -> None:
     and the like that other parameters reuse), or else every ``functools.lru_cache`` at its top
     level. The memory is then handed back to the system (``release_freed_memory``)."""
     protocol.forget_evaluations(tech)
+    release_freed_memory()
+
+
+def forget_everything(tech: ModuleType) -> None:
+    """``forget``, and every cache at the top level of every loaded module of the technique's
+    package besides (``cache_clear``: its scenes' G-buffers and colour frames, which
+    ``forget_evaluations`` keeps for other parameter sets): what a caller timing a run from
+    scratch (``gpusim.validation.reproduce.timed_levels``, one fidelity level after another)
+    clears first, so no run reuses what an earlier one computed."""
+    protocol.forget_evaluations(tech)
+    package = tech.__name__.rpartition(".")[0] or tech.__name__
+    for mod_name, mod in list(sys.modules.items()):
+        if mod is None or not (mod_name == package or mod_name.startswith(package + ".")):
+            continue
+        for value in list(vars(mod).values()):
+            clear = getattr(value, "cache_clear", None)
+            if callable(clear) and hasattr(value, "cache_info"):
+                clear()
     release_freed_memory()
 
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 import time
 from typing import TYPE_CHECKING
 
+from gpusim.cost.costing import evaluation_for
 from gpusim.cost.listen import run_keywords
 from gpusim.records.frame import FrameResult
 from gpusim.errors import GpusimError
@@ -18,7 +19,7 @@ from gpusim.technique.params import make_params
 from gpusim.validation.published import Published, load_published
 from gpusim.records.row_id import RowId
 from gpusim.records.rows import NOT_SET_UP, LevelRun, Row, RowResult  # noqa: F401  (Row: re-exported)
-from gpusim.technique.registry import all_techniques, forget
+from gpusim.technique.registry import all_techniques, forget, forget_everything
 
 if TYPE_CHECKING:  # pandas is imported where a DataFrame is built: a run needs none
     import pandas as pd
@@ -44,16 +45,19 @@ def row_bottleneck(frame: FrameResult, metric: str, tech=None) -> str:
 
 def run_row(tech, row, machine: Machine, level: str, *, listener=None,
             between=None) -> tuple[float, FrameResult]:
-    """A row's predicted value and the frame behind it; ``listener`` (``gpusim.cost.listen``)
+    """A row's predicted value and the frame behind it, its draws evaluated as ``level`` needs
+    them (``costing.evaluation_for``: traced only at a level that reads no pixel); ``listener`` (``gpusim.cost.listen``)
     is told every draw and resolve the row's runs cost; ``between`` (if given) is called after
     the row's own run and before the run it is measured against."""
     kw = run_keywords(tech.run, listener)
-    frame = tech.run(make_params(tech.Params, row.params), machine, level, **kw)
+    with evaluation_for(level):
+        frame = tech.run(make_params(tech.Params, row.params), machine, level, **kw)
     value = protocol.metric(tech, frame, row.metric)
     if row.against:
         if between is not None:
             between()
-        other = tech.run(make_params(tech.Params, {**row.params, **row.against}), machine, level, **kw)
+        with evaluation_for(level):
+            other = tech.run(make_params(tech.Params, {**row.params, **row.against}), machine, level, **kw)
         value = value / protocol.metric(tech, other, row.metric)
     return value, frame
 
@@ -133,27 +137,28 @@ def parse_levels(text: str) -> list[str]:
 
 
 def timed_levels(levels: list[str]) -> dict[str, LevelRun]:
-    """Each level's rows and the wall time its cost model took, measured in one run.
+    """Each level's rows and the wall time it took end to end, evaluation included.
 
-    The rows are costed a group at a time (``row_groups``): a group's images, traces and (when
-    a level uses real addresses) the cache lines of its fetches are computed once, then the
-    group is costed and timed at every level, then its evaluations are dropped. Each level's
-    time, summed over the groups, is so its own cost model's (the work the levels share is not
-    charged to whichever level happens to run first), and the memory held is one group's.
+    The levels run one after the other, each from scratch: before a level starts, every
+    technique forgets all it keeps (``registry.forget_everything``: its evaluations, scenes and
+    G-buffers), so a level's time holds the evaluation its rows need (none of the pixels at a
+    level that reads none: ``costing.evaluation_for``) as well as its cost model, and no level
+    reuses what another computed. Within a level the rows run in groups (``row_groups``), each
+    group's evaluations dropped after it (``predict_rows(keep_evaluations=False)``), so the
+    memory held is one group's.
     """
-    warm = MAIN_LEVEL if any(lv in ("vector", "cycle") for lv in levels) else levels[0]
-    order = {rid: k for k, rid in enumerate(all_rows())}
-    rows: dict[str, list[RowResult]] = {lv: [] for lv in levels}
-    run_s = dict.fromkeys(levels, 0.0)
-    for group in row_groups([(tech, row) for tech, row in all_rows().values()]):
-        ids = [row.id for _, row in group]
-        predict_rows(warm, ids=ids)
-        for lv in levels:
-            t0 = time.perf_counter()
-            rows[lv] += predict_rows(lv, ids=ids)
-            run_s[lv] += time.perf_counter() - t0
-        forget(group[0][0])
-    return {lv: LevelRun(lv, sorted(rows[lv], key=lambda r: order[r.id]), run_s[lv]) for lv in levels}
+    techniques = {tech.NAME: tech for tech, _ in all_rows().values()}
+    rows: dict[str, list[RowResult]] = {}
+    run_s: dict[str, float] = {}
+    for lv in levels:
+        for tech in techniques.values():
+            forget_everything(tech)
+        t0 = time.perf_counter()
+        rows[lv] = predict_rows(lv, keep_evaluations=False)
+        run_s[lv] = time.perf_counter() - t0
+    for tech in techniques.values():
+        forget_everything(tech)
+    return {lv: LevelRun(lv, rows[lv], run_s[lv]) for lv in levels}
 
 
 def rows_frame(rows: list[RowResult]) -> pd.DataFrame:

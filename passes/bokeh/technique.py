@@ -38,6 +38,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from gpusim.draws import evaluation
 from gpusim.cost import costing as cost
 from gpusim.draws import hiz_state
 from gpusim.technique.budget import MemoryEstimate, frame_estimate
@@ -195,7 +196,7 @@ def _source(p: Params) -> tuple[np.ndarray, np.ndarray]:
     return colour, z
 
 
-@lru_cache(maxsize=8)
+@evaluation.cache(maxsize=8)
 def evaluate(p: Params, alu_fp16: bool = False, early_z: bool = False,
              hiz_tile: tuple[int, int] | None = None) -> Evaluation:
     """Every pass of ``p``'s frame evaluated (``alu_fp16``, ``early_z``: the machine's, see

@@ -39,6 +39,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from gpusim.draws import evaluation
 from gpusim.cost import costing as cost
 from gpusim.technique.budget import MemoryEstimate, frame_estimate
 from gpusim.draws.draw import Draw, RenderTarget, run_draw
@@ -263,7 +264,7 @@ def _chroma_post(p: Params, src: np.ndarray, early_z: bool) -> tuple[list, np.nd
     return passes, src
 
 
-@lru_cache(maxsize=8)
+@evaluation.cache(maxsize=8)
 def evaluate(p: Params, early_z: bool = True) -> tuple[dict[str, np.ndarray], tuple[ChromaPass, ...]]:
     """The arrays (``colour``, ``output`` RGBA, and for a luma form ``luma`` (H, W), ``chroma``
     (H/2, W/2, 2), ``stored`` (the form's luma texels after the post-process), ``luma_out``

@@ -38,6 +38,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from gpusim.draws import evaluation
 from gpusim.draws import render_state
 from gpusim.technique.budget import MemoryEstimate, frame_estimate
 from gpusim.draws.draw import Draw, RenderTarget, run_draw
@@ -146,7 +147,7 @@ def _aliased_pass(words: np.ndarray) -> EvaluatedPass:
     return EvaluatedPass("restore_aliased", run_draw(draw))
 
 
-@lru_cache(maxsize=8)
+@evaluation.cache(maxsize=8)
 def evaluate(p: Params):
     """(images, the restore pass, the restored k_24_8 words or None for oDepth's depth only)."""
     check(p)

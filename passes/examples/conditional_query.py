@@ -16,6 +16,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from gpusim.draws import evaluation
 from gpusim.api import (PREDICATE_SIDES, Coarse, Coverage, DepthState, DepthStencil, Draw,
                         EvaluatedPass, FrameGraph, HiZ, RenderState, RenderTarget, d24, get_format,
                         hiz_tile_px, run_draw, run_graph)
@@ -61,7 +62,7 @@ def probe_coverage(p: Params) -> Coverage:
     return Coverage(p.width, p.height, mask)
 
 
-@lru_cache(maxsize=16)
+@evaluation.cache(maxsize=16)
 def evaluate(p: Params, tile: tuple[int, int], early_z: bool):
     """The probe (depth LESS against the wall's Hi-Z in ``tile`` tiles, its per-pixel test
     before the shader if ``early_z``) and the shading pass (no test: the same on every machine)."""

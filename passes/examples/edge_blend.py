@@ -16,6 +16,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from gpusim.draws import evaluation
 from gpusim.api import (Coverage, Draw, EvaluatedPass, FrameGraph, RenderTarget, TextureBinding,
                         frame_estimate, get_format, run_draw, run_graph)
 
@@ -63,7 +64,7 @@ def pos_pos(w: int, h: int) -> np.ndarray:
     return np.concatenate([uv - half, uv + half], axis=1)
 
 
-@lru_cache(maxsize=16)
+@evaluation.cache(maxsize=16)
 def evaluate(p: Params, alu_fp16: bool):
     """The input and the pass, evaluated with or without fp16 ALUs (cached on the boolean)."""
     src = LDR.round_trip(aliased_image(p.width, p.height))

@@ -24,6 +24,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from gpusim.draws import evaluation
 from gpusim.api import (Coverage, Draw, EvaluatedPass, FrameGraph, RenderTarget, TextureBinding,
                         frame_estimate, get_format, run_draw, run_graph)
 
@@ -59,7 +60,7 @@ def out_size(p: Params) -> tuple[int, int]:
     return max(1, round(p.width / p.scale)), max(1, round(p.height / p.scale))
 
 
-@lru_cache(maxsize=16)
+@evaluation.cache(maxsize=16)
 def evaluate(p: Params):
     """The source and the pass: no half value, no depth test, so every machine's."""
     src = LDR.round_trip(zone_plate(p.width, p.height))    # level 0 at its 8-bit precision

@@ -24,6 +24,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from gpusim.draws import evaluation
 from gpusim.api import (Coverage, Draw, FrameGraph, RenderTarget, TextureBinding, frame_estimate,
                         get_format, run_draw, run_graph)
 
@@ -54,7 +55,7 @@ def sprite(sh, tint):
     sh.export(0, sh.tfetch("tex", sh.interp("uv", 2), filter="bilinear") * sh.const(tint))
 
 
-@lru_cache(maxsize=8)
+@evaluation.cache(maxsize=8)
 def evaluate(p: Params):
     """(the sprites' runs in issue order, the screen after them)."""
     rng = np.random.default_rng(7)

@@ -12,6 +12,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from gpusim.draws import evaluation
 from gpusim.api import (Coverage, Draw, EvaluatedPass, FrameGraph, RenderTarget, TextureBinding,
                         frame_estimate, get_format, run_draw, run_graph)
 
@@ -63,7 +64,7 @@ def fullscreen(name, shader, args, src, target, fmt, p: Params) -> EvaluatedPass
     return EvaluatedPass(name, run_draw(draw))
 
 
-@lru_cache(maxsize=16)
+@evaluation.cache(maxsize=16)
 def evaluate(p: Params):
     """The images and evaluated passes of ``p``: machine-independent, so cached per ``p``."""
     hdr = HDR.round_trip(hdr_image(p.width, p.height))     # the input at fp16 precision

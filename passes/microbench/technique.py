@@ -30,6 +30,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
 
+from gpusim.draws import evaluation
 from gpusim.errors import GpusimError
 from gpusim.graph.execute import run_graph
 from gpusim.machines import Machine
@@ -96,8 +97,9 @@ _BUILT: dict[tuple, tuple] = {}
 def built(case: str, machine: Machine, *args) -> tuple:
     """(graph, notes) of ``case`` for ``machine``: evaluated once per case and what its
     evaluation reads of the machine (``evaluation_key``), so that a calibration costing it under
-    many constants evaluates its pixels once."""
-    key = (case, evaluation_key(machine), args)
+    many constants evaluates its pixels once; traced-only builds (``gpusim.draws.evaluation``)
+    are kept apart."""
+    key = (case, evaluation_key(machine), args, evaluation.pixels())
     if key not in _BUILT:
         _BUILT[key] = cases.CASES[case].build(machine, *args)
     return _BUILT[key]

@@ -23,6 +23,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from gpusim.draws import evaluation
 from gpusim.technique.budget import MemoryEstimate, frame_estimate
 from gpusim.draws.draw import Draw, RenderTarget, run_draw
 from gpusim.errors import GpusimError
@@ -79,7 +80,7 @@ def reference(surface: np.ndarray) -> np.ndarray:
     return 0.5 * (s[:, 0::2] + s[:, 1::2])
 
 
-@lru_cache(maxsize=8)
+@evaluation.cache(maxsize=8)
 def evaluate(p: Params):
     """(images, the downsample pass)."""
     check(p)

@@ -62,6 +62,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from gpusim.draws import evaluation
 from gpusim.cost import hiz_reload
 from gpusim.draws import hiz_state
 from gpusim.draws.draw import Draw, DrawRun, RenderTarget, run_draw
@@ -118,7 +119,7 @@ def cascades(p) -> tuple[Cascade, ...]:
     return _cascades(_cascade_key(p))
 
 
-@lru_cache(maxsize=8)
+@evaluation.cache(maxsize=8)
 def _shadow_maps(key: tuple) -> tuple[tuple[np.ndarray, DrawRun], ...]:
     scene, _ = scene_depth(*key[:3])
     return tuple(shadow_map(scene, c.camera) for c in _cascades(key))
@@ -190,7 +191,7 @@ def _rejected(draw: Draw, run: DrawRun, tile) -> np.ndarray:
     return tiles.tile_any(covered, *tile) & ~tiles.tile_any(shaded, *tile)
 
 
-@lru_cache(maxsize=16)
+@evaluation.cache(maxsize=16)
 def evaluate(p, tile: tuple[int, int], early_z: bool, alu_fp16: bool) -> Evaluated:
     """Evaluate ``p`` on a machine with coarse tiles ``tile``, per-pixel early Z ``early_z``
     and fp16 ALUs ``alu_fp16`` (the evaluation depends on nothing else of the machine)."""
@@ -311,7 +312,7 @@ def _evaluate_fullscreen(p, cam, cs, shadow, map_texels, depth_tex, biases, tile
                      (), np.ones((h, w), np.int32), {}, np.zeros(tiles.tile_grid(h, w, *tile), np.int32), tile)
 
 
-@lru_cache(maxsize=32)
+@evaluation.cache(maxsize=32)
 def _minmax_gpu(key: tuple, k: int, block_texels: int, source: str):
     """Cascade ``k``'s dilated min/max map made on the GPU from its shadow map ``source``."""
     codes, _ = _shadow_maps(key)[k]

@@ -38,6 +38,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from gpusim.draws import evaluation
 from gpusim.cost import hiz_reload
 from gpusim.draws import hiz_state
 from gpusim.graph import query
@@ -141,7 +142,7 @@ def _state(method: str, samples: int, *, query_draw: bool = False) -> RenderStat
     return RenderState(depth=depth, alpha_test=alpha, cull=cull, msaa_samples=samples)
 
 
-@lru_cache(maxsize=2)
+@evaluation.cache(maxsize=2)
 def light_draws(scene: str, width: int, height: int, samples: int, faces: str,
                 tile: tuple[int, int], early_z: bool, alu_fp16: bool,
                 volumes: tuple[Volume, ...]) -> tuple[tuple[VolumeRun, ...], np.ndarray]:
@@ -248,7 +249,7 @@ def _paste(dest: np.ndarray, part: np.ndarray, box) -> np.ndarray:
     return out
 
 
-@lru_cache(maxsize=2)
+@evaluation.cache(maxsize=2)
 def query_draws(scene: str, width: int, height: int, samples: int, tile: tuple[int, int],
                 early_z: bool, volumes: tuple[Volume, ...]) -> tuple[EvaluatedPass, ...]:
     """Every volume's front faces, depth-only (LESS_EQUAL, no write) against the scene's Hi-Z

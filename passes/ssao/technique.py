@@ -27,6 +27,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from gpusim.draws import evaluation
 from gpusim.technique.budget import MemoryEstimate, frame_estimate
 from gpusim.scene.format import frame_size
 from gpusim.draws.draw import Draw, RenderTarget, run_draw
@@ -198,7 +199,7 @@ def evaluation_params(p: Params) -> Params:
     return replace(p, **keep)
 
 
-@lru_cache(maxsize=16)
+@evaluation.cache(maxsize=16)
 def _evaluate(p: Params, alu_fp16: bool = False):
     if not alu_fp16:
         return evaluate_gbuffer(gbuffer(p), p)
@@ -216,7 +217,7 @@ def forget_evaluations() -> None:
     _remapped_blur.cache_clear()
 
 
-@lru_cache(maxsize=4)
+@evaluation.cache(maxsize=4)
 def _remapped_blur(p: Params) -> tuple:
     """The blur passes with resolve-remap fetches (``ssao_blur.uses_remap``) on the AO that
     ``evaluate`` computed: the same images as its blur, other passes."""

@@ -15,6 +15,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from gpusim.draws import evaluation
 from gpusim.technique.budget import MemoryEstimate, frame_estimate
 from gpusim.technique.params import MAX_EDGE_PX
 from gpusim.draws.draw import Draw, RenderTarget, run_draw
@@ -216,7 +217,7 @@ def blur_passes(image: np.ndarray, variant: str, remapped: bool = False,
     return images, tuple(done)
 
 
-@lru_cache(maxsize=32)
+@evaluation.cache(maxsize=32)
 def evaluate(p: Params, remapped: bool = False,
              alu_fp16: bool = False) -> tuple[dict[str, np.ndarray], tuple]:
     """The images and the evaluated passes of ``p``: with resolve-remap fetches when

@@ -30,6 +30,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from gpusim.draws import evaluation
 from gpusim.technique.budget import MemoryEstimate, frame_estimate
 from gpusim.scene.format import frame_size
 from gpusim.draws.draw import Draw, RenderTarget, run_draw
@@ -213,8 +214,11 @@ def culling_spheres(lights) -> np.ndarray:
 
 @lru_cache(maxsize=4)
 def classification(scene_name: str, width: int, height: int):
-    """DS evaluated on the scene's G-buffer: its passes and the read-back classification."""
-    return tiled_classify.evaluate_classification(gbuffer(scene_name, width, height), TILE_PX)
+    """DS evaluated on the scene's G-buffer: its passes and the read-back classification. The
+    read-back decides the frame (sky tiles, each tile's depth range), so it is evaluated at every
+    level, a level that reads no pixel included (``gpusim.draws.evaluation``)."""
+    with evaluation.evaluating(True):
+        return tiled_classify.evaluate_classification(gbuffer(scene_name, width, height), TILE_PX)
 
 
 @lru_cache(maxsize=8)
@@ -272,6 +276,12 @@ def culling(p: Params):
 
 @lru_cache(maxsize=8)
 def _culling(scene_name, width, height, mode, kind, count, extra):
+    """C evaluated at every level (as ``classification``): its read-back decides the tile draws."""
+    with evaluation.evaluating(True):
+        return _culling_evaluated(scene_name, width, height, mode, kind, count, extra)
+
+
+def _culling_evaluated(scene_name, width, height, mode, kind, count, extra):
     gb = gbuffer(scene_name, width, height)
     _, cls = classification(scene_name, width, height)
     planes = tiled_classify.mini_frusta(cls, gb.camera, gb.width, gb.height)
@@ -279,7 +289,7 @@ def _culling(scene_name, width, height, mode, kind, count, extra):
     return tiled_classify.evaluate_culling(planes, cls.sky_tiles, culling_spheres(lights))
 
 
-@lru_cache(maxsize=16)
+@evaluation.cache(maxsize=16)
 def _evaluate(p: Params, per_draw: int):
     """every_tile: the tiles' draws as one full-screen draw per constant-store load."""
     from gpusim.scene.format import load_scene  # deferred: numba kernels
@@ -305,7 +315,7 @@ def _evaluate(p: Params, per_draw: int):
     return {"lit": tonemap(hdr, gb, load_scene(p.scene).sky_color)}, tuple(done)
 
 
-@lru_cache(maxsize=8)
+@evaluation.cache(maxsize=8)
 def _evaluate_culled(p: Params, per_draw: tuple[tuple[str, int], ...]):
     """culled: every tile's own draws, from the culling read-back."""
     from gpusim.scene.format import load_scene  # deferred: numba kernels

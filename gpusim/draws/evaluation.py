@@ -1,0 +1,65 @@
+"""Whether draws are evaluated (their pixels computed) or only traced, and caches that know it.
+
+A fidelity level that counts only the trace and the draw's coverage (``roofline``, ``analytic``:
+``gpusim.cost.levels.EVALUATES_PIXELS``) has no use for the pixels, so its runs do not compute
+them: under ``traced_only()`` ``gpusim.draws.draw.run_draw`` traces the shader and records the
+draw's coverage, and leaves the shader unevaluated (``DrawRun.evaluated`` False: no fetch
+coordinates, branch masks or a0 indices; targets hold what they held, else zero; every covered
+pixel passes the draw's tests). The flag is a context variable, so the code between a level and
+its draws (a technique's ``run``, its frame graph) needs no parameter for it.
+
+A technique that keeps evaluations between runs (a ``functools.lru_cache`` of its draws) would
+hand a traced-only run to a level that reads pixels, or the reverse; ``cache`` is an
+``lru_cache`` keyed by the flag as well, so each kind is kept apart (the costing also refuses a
+traced-only run at a level that reads pixels: ``gpusim.cost.costing.cost_draw``).
+"""
+from __future__ import annotations
+
+import contextlib
+import functools
+from contextvars import ContextVar
+from typing import Callable, Iterator
+
+_PIXELS: ContextVar[bool] = ContextVar("gpusim_evaluate_pixels", default=True)
+
+
+def pixels() -> bool:
+    """Whether draws run now are evaluated (True, the default) or only traced."""
+    return _PIXELS.get()
+
+
+@contextlib.contextmanager
+def evaluating(on: bool) -> Iterator[None]:
+    """Run the block with draws evaluated (``on``) or only traced (not ``on``)."""
+    token = _PIXELS.set(bool(on))
+    try:
+        yield
+    finally:
+        _PIXELS.reset(token)
+
+
+def traced_only() -> contextlib.AbstractContextManager:
+    """Run the block with draws traced, not evaluated (``evaluating(False)``)."""
+    return evaluating(False)
+
+
+def cache(maxsize: int | None = 128) -> Callable[[Callable], Callable]:
+    """``functools.lru_cache(maxsize)`` whose key also holds ``pixels()``: a function returning
+    evaluated draws keeps its traced-only results apart. The wrapper has ``cache_clear`` and
+    ``cache_info`` (so ``gpusim.technique.protocol.forget_evaluations`` clears it) and
+    ``__wrapped__`` (the undecorated function)."""
+
+    def decorate(fn: Callable) -> Callable:
+        @functools.lru_cache(maxsize=maxsize)
+        def keyed(evaluated: bool, *args, **kwargs):
+            return fn(*args, **kwargs)
+
+        @functools.wraps(fn)
+        def wrapper(*args, **kwargs):
+            return keyed(pixels(), *args, **kwargs)
+
+        wrapper.cache_clear = keyed.cache_clear
+        wrapper.cache_info = keyed.cache_info
+        return wrapper
+
+    return decorate
