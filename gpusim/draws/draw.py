@@ -141,6 +141,12 @@ class Draw:
             raise GpusimError(f"draw {self.name}: interpolant {sorted(both)[0]!r} given both by "
                               f"its corners and per fragment")
 
+    def coverage_mask(self) -> np.ndarray:
+        """The (H, W) bool mask of the pixels the draw covers (its whole rectangle without a
+        mask), a copy."""
+        cov = self.coverage
+        return np.ones((cov.height, cov.width), bool) if cov.mask is None else cov.mask.copy()
+
 
 class LineKey(NamedTuple):
     """Which cache lines: those of coordinate entry ``entry`` of a run (one executed fetch, in
@@ -355,7 +361,15 @@ def run_draw(draw: Draw, trace: ir.Trace | None = None, programs: dict | None = 
                   a0_indices=sh.a0_indices, fetch_entry_ops=executed, branch_masks=sh.branch_masks,
                   alu_fp16=fp16_held, early_z=early_held,
                   fetch_coarse=sh.fetch_coarse)
+    _apply_tests(run, draw, tests, render_state.ODEPTH in sh.outputs, early_z)
+    return run
+
+
+def _apply_tests(run: DrawRun, draw: Draw, tests, odepth: bool, early_z: bool) -> None:
+    """Record on ``run`` what the draw's tests (``_tests``) gave: the buffer and coarse state
+    after, the pixels tested, and the pixels shaded (early Z) or written (late)."""
     if tests is not None:
+        written = tests[0]
         run.depth_stencil = tests[1]
         run.tested_px = draw.coverage.pixels if draw.fragments_px is None else draw.fragments_px
         shaded = draw
@@ -364,28 +378,29 @@ def run_draw(draw: Draw, trace: ir.Trace | None = None, programs: dict | None = 
             run.hiz_tiles_rejected, run.hiz_tiles_touched = coarse.tiles_rejected, coarse.tiles_touched
             run.tested_px = int(coarse.kept.sum())
             shaded = replace(draw, coverage=Coverage(draw.coverage.width, draw.coverage.height, coarse.kept))
-        if draw.state.alpha_test.active or render_state.ODEPTH in sh.outputs or not early_z:
+        if draw.state.alpha_test.active or odepth or not early_z:
             run.rop_mask = written
             run.draw = shaded
         else:
             run.draw = replace(draw, coverage=Coverage(draw.coverage.width, draw.coverage.height, written))
     elif draw.hiz is not None:
         run.hiz = draw.hiz
-    return run
 
 
 def traced_run(draw: Draw, trace: ir.Trace, programs: dict | None, alu_fp16: bool | None,
                early_z: bool | None, machine) -> DrawRun:
     """``run_draw`` without evaluating the shader (``evaluation.traced_only``): what a level
-    that counts the trace and the coverage reads, and no pixel. Assumed in place of what the
-    pixels would say: every covered pixel passes the alpha, stencil and depth tests (the
-    depth-stencil buffer and the coarse state are left as they were: the draw writes no depth),
-    no coarse (Hi-Z / Hi-stencil) tile is rejected, though the tiles it covers are tested; no
-    fetch coordinate, branch mask or a0 index is recorded (the costing takes both sides of a
-    branch and each texture's footprint); each target written holds what the draw says it held
-    (``dest``), else zeros. The capabilities are recorded as an evaluation would record them."""
+    that counts the trace and the coverage reads, and no shaded pixel. The fixed-function tests
+    run as evaluated where geometry decides them (the quad's or the fragments' depth against
+    the buffer held, the stencil, the coarse test of that depth); assumed in place of what the
+    shader would say: every covered pixel passes the alpha test, and a draw exporting its depth
+    (oDepth) passes every test, leaves the buffer and the coarse state as they were and has no
+    tile rejected (the tiles it covers are tested). No fetch coordinate, branch mask or a0
+    index is recorded (the costing takes both sides of a branch and each texture's footprint);
+    each target written holds what the draw says it held (``dest``), else zeros. The
+    capabilities are recorded as an evaluation would record them."""
     exported = {o.target: None for o in trace.exports()}
-    _, early_held = capabilities.early_z_for(draw.name, draw.state, exported, early_z, machine)
+    early, early_held = capabilities.early_z_for(draw.name, draw.state, exported, early_z, machine)
     outs = {}
     for i, rt in enumerate(draw.targets):
         if i not in exported:
@@ -395,20 +410,29 @@ def traced_run(draw: Draw, trace: ir.Trace, programs: dict | None, alu_fp16: boo
             continue
         outs[i] = held if held is not None else np.zeros((rt.height, rt.width, rt.format.channels),
                                                          np.float32)
+    odepth = render_state.ODEPTH in exported
     run = DrawRun(draw, trace, outs, [], programs={} if programs is None else programs,
-                  exports_depth=render_state.ODEPTH in exported, fetch_entry_ops=(),
-                  alu_fp16=alu_fp16, early_z=early_held, evaluated=False)
-    st = draw.state
-    if st.alpha_test.active or st.uses_depth_stencil:
-        run.depth_stencil = draw.depth_stencil
-        run.tested_px = draw.coverage.pixels if draw.fragments_px is None else draw.fragments_px
-    if draw.hiz is not None:
-        run.hiz = draw.hiz
-        if st.uses_depth_stencil:
-            covered = np.ones((draw.coverage.height, draw.coverage.width), bool) \
-                if draw.coverage.mask is None else draw.coverage.mask
-            run.hiz_tiles_touched = hiz_state.tiles_touched(draw.hiz, covered)
+                  exports_depth=odepth, fetch_entry_ops=(), alu_fp16=alu_fp16, early_z=early_held,
+                  evaluated=False)
+    _apply_tests(run, draw, _traced_tests(draw, odepth), odepth, early)
     return run
+
+
+def _traced_tests(draw: Draw, odepth: bool):
+    """``_tests`` of a draw whose shader is not evaluated (``traced_run``): the alpha test
+    passes every pixel; with an oDepth export every covered pixel passes, nothing changes."""
+    st = draw.state
+    if not (st.alpha_test.active or st.uses_depth_stencil):
+        return None
+    if not st.uses_depth_stencil:
+        return draw.coverage_mask(), None, None
+    if not odepth:
+        return _tests(draw, {}, alpha=False)
+    covered = draw.coverage_mask()
+    coarse = None
+    if draw.hiz is not None:
+        coarse = (hiz_state.CoarseTest(covered, 0, hiz_state.tiles_touched(draw.hiz, covered)), draw.hiz)
+    return covered, draw.depth_stencil, coarse
 
 
 def target_write(draw: Draw, i: int, rt: RenderTarget, output: np.ndarray,
@@ -456,10 +480,10 @@ def screen_target_write(draw: Draw, i: int, rt: RenderTarget, output: np.ndarray
     return viewport_targets.paste(draw, rt, dest, inside)
 
 
-def _tests(draw: Draw, outputs: dict[int, np.ndarray]):
+def _tests(draw: Draw, outputs: dict[int, np.ndarray], alpha: bool = True):
     """(pixels that pass, the depth-stencil buffer after, (the coarse test, the coarse state
     after) or None) of the draw's coarse, alpha, stencil and depth tests; None when its state
-    tests nothing."""
+    tests nothing. ``alpha`` False: the alpha test passes every pixel (a traced-only run)."""
     st = draw.state
     if not (st.alpha_test.active or st.uses_depth_stencil):
         return None
@@ -467,7 +491,7 @@ def _tests(draw: Draw, outputs: dict[int, np.ndarray]):
     shape = (cov.height, cov.width)
     live = np.ones(shape, bool) if cov.mask is None else cov.mask.copy()
     covered = live.copy()
-    if st.alpha_test.active:
+    if st.alpha_test.active and alpha:
         if 0 not in outputs or outputs[0].shape[-1] < 4:
             raise GpusimError(f"draw {draw.name}: alpha test {st.alpha_test.func} but the shader "
                               f"exports no alpha to target 0")

@@ -160,7 +160,7 @@ def withheld_section(rows: list[RowResult], breakdowns: dict[str, str]) -> list[
 
 def levels_table(runs: list[LevelRun]) -> list[str]:
     """The error-against-run-time table (markdown lines): one row per fidelity level."""
-    md = ["| level | published rows | median abs error | max abs error | simulation run time (s) |",
+    md = ["| level | published rows | median abs error | max abs error | run time end to end (s) |",
           "|---|---|---|---|---|"]
     for r in runs:
         md.append(f"| `{r.level}` | {len(r.errors)} | {r.median_abs_error_pct:.1f}% | "
@@ -169,8 +169,9 @@ def levels_table(runs: list[LevelRun]) -> list[str]:
 
 
 def work_precision_plot(runs: list[LevelRun], path: Path) -> None:
-    """Error on the published rows against the simulation's run time, one point per level (the
-    median abs error; the bar reaches the max), log-log (matplotlib, headless)."""
+    """Error on the published rows against each level's run time end to end (the evaluation its
+    rows need included), one point per level (the median abs error; the bar reaches the max),
+    log-log (matplotlib, headless)."""
     plt = pyplot()
     import matplotlib.ticker  # deferred with pyplot: matplotlib is slow to import
 
@@ -188,7 +189,7 @@ def work_precision_plot(runs: list[LevelRun], path: Path) -> None:
         axis.set_major_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
     ax.xaxis.set_minor_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
     ax.yaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
-    ax.set_xlabel("simulation run time over all rows (s)")
+    ax.set_xlabel("run time over all rows, end to end (s)")
     ax.set_ylabel("abs error on the published rows (%)")
     ax.set_title("work-precision: median (dot) and max (triangle) error per fidelity level", fontsize=9)
     ax.grid(True, which="both", alpha=0.3)
@@ -342,9 +343,12 @@ def _levels_part(data: ReportData, out: Path) -> list[str]:
           "(DICE, SIGGRAPH 2011, \"More Performance!\"). Main fidelity level: "
           f"`{MAIN_LEVEL}`.", ""]
     md += ["## Error against run time, per fidelity level", ""] + levels_table(runs)
-    md += ["", "Run times are of each level's cost model over every row, measured in this run "
-           "(as `gpusim reproduce --levels all` measures them) after the images, traces and fetch cache lines the "
-           "levels share were computed once. The `cycle` level simulates issue event by event "
+    md += ["", "Run times are each level's over every row end to end, measured in this run "
+           "(as `gpusim reproduce --levels all` measures them): each level from scratch, every "
+           "technique's evaluations, scenes and G-buffers forgotten before it, its rows' evaluation "
+           "included. `roofline` and `analytic` trace the shaders and evaluate no pixel (what they "
+           "assume instead is in the README's level table); `vector` and `cycle` evaluate every "
+           "draw. The `cycle` level simulates issue event by event "
            "(gpusim/units/issue.py): Xenos vectors on the SIMDs and the shared texture unit with "
            "GPR-limited residency and fetch latency, RSX quads on the quad pipes with "
            "register-limited quads in flight; ROP and memory busy are the `vector` level's, as "

@@ -113,7 +113,7 @@ def reproduction_page(by_level: dict[str, LevelRun], not_set_up: list[RowResult]
     filters = {name: sorted({d[name] for d in data}) for name in ("table", "platform")}
     filters["level"] = list(by_level) + (["-"] if not_set_up else [])
     summary = plain_table(
-        ["level", "published rows", "median |error| %", "max |error| %", "run time (s)"],
+        ["level", "published rows", "median |error| %", "max |error| %", "run time end to end (s)"],
         [[run.level, len(run.errors), number(run.median_abs_error_pct, 3),
           number(run.max_abs_error_pct, 3), f"{run.run_s:.3f}"] for run in by_level.values()])
     plots = "".join(figure(png_data_uri(out / name), caption, wide=True) for name, caption in PLOTS
