@@ -18,7 +18,8 @@ import numpy as np
 
 from gpusim.io import progress
 from gpusim.draws.capabilities import holds_half
-from gpusim.draws.draw import Draw, DrawRun, LineCache, RenderTarget, executed_fetches
+from gpusim.draws import evaluation
+from gpusim.draws.draw import Draw, DrawRun, LineCache, RenderTarget, executed_fetches, run_draw
 from gpusim.shader.formats import get_format
 from gpusim.shader.ir import TextureBinding
 from gpusim.shader.lang import EvalBackend, trace_shader
@@ -162,7 +163,12 @@ def run_tile_draws(draws: list[Draw], trace, programs: dict, batched: str, tile_
     arithmetic of ``EvalBackend._uv``) and its own draw's constants (batched constants), cut
     back into one ``DrawRun`` per draw with the outputs, fetch coordinates and a0 indices its
     own evaluation gives. The draws share ``trace`` and ``programs``. A blended target's output
-    is left as the shader's float32 value, for the caller to blend in issue order (``accumulate``)."""
+    is left as the shader's float32 value, for the caller to blend in issue order (``accumulate``).
+    Traced only (``gpusim.draws.evaluation``, a level that reads no pixel): each draw's
+    ``run_draw``, its trace and coverage, no pixel evaluated."""
+    if not evaluation.pixels():
+        return [run_draw(d, trace, programs, alu_fp16=False if holds_half(trace) else None)
+                for d in draws]
     d0, n = draws[0], len(draws)
     sw, sh = d0.viewport[2:]
     local = np.arange(tile_px, dtype=np.float32)
