@@ -146,7 +146,8 @@ def _tile_cost_key(run: DrawRun, line_reads: fetch.LineReads | None) -> tuple:
     parent (the trace, programs, textures, name, machine and level are the parent's): its
     coverage and targets, the screen a footprint is a share of, each fetch entry's lines per
     vector and each texture's distinct lines (``line_reads``: real-line levels; else each
-    texture's sampled region, ``fetch.sampled_footprint_bytes``), every a0
+    texture's sampled region, ``fetch.sampled_footprint_bytes``, or for a traced-only run
+    nothing more: its footprint is its coverage's and screen's), every a0
     read's distinct registers per vector, and every run of every dynamic branch's condition
     mask (which granules run which side, and so which fetches of a side are made). Two tiles
     with equal keys cost the same record."""
@@ -156,8 +157,12 @@ def _tile_cost_key(run: DrawRun, line_reads: fetch.LineReads | None) -> tuple:
     targets = (tuple((t.format, t.width, t.height, t.blend, t.write_mask) for t in d.targets),
                d.state)
     screen = None if d.viewport is None else tuple(d.viewport[2:])
-    lines = (tuple(fetch.sampled_footprint_bytes(run, n) for n in sorted(d.textures))
-             if line_reads is None else line_reads.of(run))
+    if line_reads is not None:
+        lines = line_reads.of(run)
+    elif run.evaluated:
+        lines = tuple(fetch.sampled_footprint_bytes(run, n) for n in sorted(d.textures))
+    else:  # a traced run's footprint follows from its coverage and screen, both in the key
+        lines = ()
     a0 = tuple((key, run.lines.a0[key].tobytes()) for key in sorted(run.lines.a0))
     branches = tuple((b, np.packbits(m).tobytes()) for b in sorted(run.branch_masks)
                      for m in run.branch_masks[b])

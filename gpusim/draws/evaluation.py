@@ -43,6 +43,21 @@ def traced_only() -> contextlib.AbstractContextManager:
     return evaluating(False)
 
 
+def scene_gbuffer(scene: str, width: int | None = None, height: int | None = None):
+    """The G-buffer of ``scene`` (a built-in name or a file) at ``width`` x ``height`` (None:
+    its camera's) as the draws run now need it: rasterized where draws are evaluated, else
+    ``GBuffer.covered`` of its camera (every pixel covered, no sky, nothing rasterized). Not
+    cached: a technique caches it with ``cache``."""
+    from gpusim.scene.format import load_scene  # deferred: numba kernels
+    from gpusim.scene.gbuffer import GBuffer
+
+    if pixels():
+        from gpusim.scene.raster import render  # deferred: numba kernels
+
+        return render(scene, width, height)
+    return GBuffer.covered(load_scene(scene).camera.resized(width, height))
+
+
 def cache(maxsize: int | None = 128) -> Callable[[Callable], Callable]:
     """``functools.lru_cache(maxsize)`` whose key also holds ``pixels()``: a function returning
     evaluated draws keeps its traced-only results apart. The wrapper has ``cache_clear`` and

@@ -66,6 +66,16 @@ class GBuffer:
         one_minus_z = (D24_MAX - self.depth_d24.astype(np.int64)) / D24_MAX
         return far * near / (one_minus_z * (far - near) + near)
 
+    @classmethod
+    def covered(cls, camera: Camera) -> "GBuffer":
+        """A G-buffer of ``camera``'s size whose every pixel is covered by geometry (no sky),
+        its depth, normals, albedo and material zero: what a fidelity level that evaluates no
+        pixel assumes of a scene instead of rasterizing it (``gpusim.draws.evaluation.scene_gbuffer``)."""
+        w, h = camera.width, camera.height
+        return cls(w, h, np.zeros((h, w), np.uint32), np.zeros((h, w, 3), np.float32),
+                   np.zeros((h, w, 3), np.float32), np.zeros((h, w), np.uint8),
+                   np.zeros((h, w), bool), camera)
+
     @property
     def sky_fraction(self) -> float:
         return float(self.sky.mean())

@@ -148,11 +148,18 @@ def check(p: Params) -> None:
     lens(p)
 
 
-def lens(p: Params) -> Lens:
-    """The thin lens of ``p`` on the scene's camera, the CoC in pixels of the blur buffer."""
+@lru_cache(maxsize=8)
+def _camera(scene: str):
+    """The camera of scene ``scene`` (a built-in name or a file), its file parsed once per
+    process (``lens`` asks for it on every check)."""
     from gpusim.scene.format import load_scene  # deferred: numba kernels
 
-    cam = load_scene(p.scene).camera
+    return load_scene(scene).camera
+
+
+def lens(p: Params) -> Lens:
+    """The thin lens of ``p`` on the scene's camera, the CoC in pixels of the blur buffer."""
+    cam = _camera(p.scene)
     if not p.sensor_height_mm > 0.0:
         raise GpusimError(f"bokeh lens: sensor_height_mm = {p.sensor_height_mm!r} is out of range (> 0)")
     return Lens.of_camera(cam, f_stop=p.f_stop, focal_plane_m=p.focus_m,
@@ -188,9 +195,14 @@ def _draw(name, shader, params, textures: dict[str, tuple[str, np.ndarray, objec
 
 
 def _source(p: Params) -> tuple[np.ndarray, np.ndarray]:
-    """(fp16 colour (H, W, 4), raw depth z = code / (2**24 - 1) as (H, W, 1) float32)."""
+    """(fp16 colour (H, W, 4), raw depth z = code / (2**24 - 1) as (H, W, 1) float32); traced
+    only (``gpusim.draws.evaluation``: a level that reads no pixel) the scene is not rendered,
+    a black frame at depth 0 of its size stands for it (no pass evaluates it)."""
     from passes.bokeh.scene import scene_hdr  # deferred: numba kernels
 
+    if not evaluation.pixels():
+        return (np.zeros((p.height, p.width, 4), np.float16),
+                np.zeros((p.height, p.width, 1), np.float32))
     colour, gb = scene_hdr(p.scene, p.width, p.height)
     z = (gb.depth_d24.astype(np.float64) / D24_MAX).astype(np.float32)[..., None]
     return colour, z
@@ -359,10 +371,12 @@ def _unit(x: np.ndarray) -> np.ndarray:
 
 
 def run(p: Params, machine: Machine, level: str, listener=None) -> FrameResult:
-    """Cost the frame on ``machine`` at ``level``; the byte counters in ``notes["bokeh"]``."""
+    """Cost the frame on ``machine`` at ``level``; the byte counters in ``notes["bokeh"]``, the
+    pictures (none at a level that evaluates no pixel) with the result."""
     check(p)
     graph, ev = frame_graph(p, machine)
-    frame = run_graph(graph, machine, level, asdict(p), images(p, ev), listener)
+    pictures = images(p, ev) if evaluation.pixels() else {}
+    frame = run_graph(graph, machine, level, asdict(p), pictures, listener)
     frame.notes["bokeh"] = counters(frame, ev, machine, level)
     frame.notes["bokeh"]["edram"] = edram_footprint(ev, machine)
     frame.notes["bokeh"]["edram_fp16_mrts_that_fit"] = fp16_targets_that_fit(p, machine)

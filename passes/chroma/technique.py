@@ -269,9 +269,13 @@ def evaluate(p: Params, early_z: bool = True) -> tuple[dict[str, np.ndarray], tu
     """The arrays (``colour``, ``output`` RGBA, and for a luma form ``luma`` (H, W), ``chroma``
     (H/2, W/2, 2), ``stored`` (the form's luma texels after the post-process), ``luma_out``
     (H, W)) and the evaluated passes of ``p``. The shaders hold no fp16 registers, so both
-    machines compute the same images; ``early_z`` is the machine's (no draw tests depth)."""
+    machines compute the same images; ``early_z`` is the machine's (no draw tests depth).
+    Traced only (``gpusim.draws.evaluation``: a level that reads no pixel) the scene is not
+    rendered: the passes read a black frame of its size, which they do not evaluate."""
     check(p)
-    return process(p, colour(p.scene, p.width, p.height), early_z)
+    src = colour(p.scene, p.width, p.height) if evaluation.pixels() else \
+        np.zeros((p.height, p.width, 4), np.float32)
+    return process(p, src, early_z)
 
 
 def process(p: Params, src: np.ndarray, early_z: bool = True) -> tuple[dict[str, np.ndarray], tuple[ChromaPass, ...]]:
@@ -280,7 +284,8 @@ def process(p: Params, src: np.ndarray, early_z: bool = True) -> tuple[dict[str,
     H, W = src.shape[:2]
     if (W, H) != (p.width, p.height):
         raise GpusimError(f"chroma: a {W}x{H} frame given for a {p.width}x{p.height} run")
-    src = HDR.round_trip(np.asarray(src, np.float32)).astype(np.float32)
+    if evaluation.pixels():  # (traced only the frame is zeros already)
+        src = HDR.round_trip(np.asarray(src, np.float32)).astype(np.float32)
     if p.form == "full":
         if p.post == "radial":
             ep, out = _draw("radial", shaders.radial, {"radius": p.radius}, {"src": (HDR, src)},
@@ -376,12 +381,13 @@ def forget_evaluations() -> None:
 
 
 def run(p: Params, machine: Machine, level: str, listener=None) -> FrameResult:
-    """Cost the form's passes on ``machine`` at ``level``; the pictures come with the result, the
-    bytes per pass in ``notes``."""
+    """Cost the form's passes on ``machine`` at ``level``; the pictures come with the result
+    (none at a level that evaluates no pixel), the bytes per pass in ``notes``."""
     check(p)
     graph, arrays = frame_graph(p, machine)
     passes = evaluate(p, machine.early_z_per_pixel)[1]
-    frame = run_graph(graph, machine, level, asdict(p), images(p, arrays), listener)
+    pictures = images(p, arrays) if evaluation.pixels() else {}
+    frame = run_graph(graph, machine, level, asdict(p), pictures, listener)
     b = pass_bytes(frame, passes)
     post = post_pass(p)
     frame.notes.update(bytes=b, post_pass=post, post_bytes=b[post]["read"] + b[post]["written"])

@@ -149,9 +149,12 @@ def _aliased_pass(words: np.ndarray) -> EvaluatedPass:
 
 @evaluation.cache(maxsize=8)
 def evaluate(p: Params):
-    """(images, the restore pass, the restored k_24_8 words or None for oDepth's depth only)."""
+    """(images, the restore pass, the restored k_24_8 words or None for oDepth's depth only).
+    Traced only (``gpusim.draws.evaluation``: a level that reads no pixel) the scene is not
+    rendered: the restore reads zero words of its size, which it does not evaluate."""
     check(p)
-    words = source_words(p.scene, p.width, p.height)
+    words = source_words(p.scene, p.width, p.height) if evaluation.pixels() else \
+        np.zeros((p.height, p.width), np.uint32)
     src_depth = ((words >> 8).astype(np.float64) / D24_MAX).astype(np.float32)
     if p.method == "odepth":
         ep = _odepth_pass(words)

@@ -12,6 +12,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from gpusim.draws import evaluation
 from gpusim.draws.geometry import Polyhedron, light_volume
 from gpusim.draws.geometry_draw import rasterize_triangles
 from gpusim.draws.render_state import DepthStencil, compare, d24
@@ -71,11 +72,13 @@ VOLUMES: tuple[Volume, ...] = (
 @lru_cache(maxsize=2)
 def scene_inputs(scene: str, width: int, height: int):
     """(the scene's G-buffer, the light shaders' textures and camera constants, its depth
-    buffer as a ``DepthStencil``)."""
+    buffer as a ``DepthStencil``). The texels are the G-buffer's at every level (the depth
+    buffer the volumes are tested against is geometry's, ``gpusim.draws.evaluation``)."""
     from gpusim.scene.raster import render  # deferred: it imports numba, heavy
 
     gb = render(scene, width, height)
-    inputs = gbuffer_inputs(gb)
+    with evaluation.evaluating(True):
+        inputs = gbuffer_inputs(gb)
     depth = inputs.texels["depth"][..., 0]
     return gb, inputs, DepthStencil(depth, np.zeros(depth.shape, np.uint8))
 

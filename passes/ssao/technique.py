@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field, replace
-from functools import lru_cache
 
 import numpy as np
 
@@ -131,28 +130,26 @@ def peak_bytes(p: Params) -> MemoryEstimate:
     return frame_estimate(w, h, fixed + per_sample * samples, lower)
 
 
-def _gbuffer(p: Params):
-    from gpusim.scene.format import load_scene  # deferred: numba kernels
-    from gpusim.scene.raster import render  # deferred: numba kernels
-
-    scene = load_scene(p.scene)
-    return render(scene, p.width or None, p.height or None)
-
-
 def gbuffer(p: Params):
     """The scene's G-buffer at the frame size (cached by scene and size, all that matter: the
-    parameter sets of one scene share one G-buffer, not one copy each)."""
+    parameter sets of one scene share one G-buffer, not one copy each). Traced only
+    (``gpusim.draws.evaluation``: a level that reads no pixel) the scene is not rasterized:
+    every pixel is covered (no sky tile is rejected), ``GBuffer.covered``."""
     return _scene_gbuffer(p.scene, p.width, p.height)
 
 
-@lru_cache(maxsize=4)
+@evaluation.cache(maxsize=4)
 def _scene_gbuffer(scene: str, width: int, height: int):
-    return _gbuffer(replace(Params(), scene=scene, width=width, height=height))
+    return evaluation.scene_gbuffer(scene, width or None, height or None)
 
 
 def _texels(fmt_name: str, values: np.ndarray) -> np.ndarray:
+    """``values`` stored at ``fmt_name``'s precision; traced only (``gpusim.draws.evaluation``)
+    zeros of their shape, which no draw evaluates."""
     fmt = get_format(fmt_name)
     v = values if values.ndim == 3 else values[..., None]
+    if not evaluation.pixels():
+        return np.zeros(v.shape[:2] + (fmt.channels,), np.float32)
     return fmt.round_trip(v)
 
 
@@ -363,8 +360,9 @@ def frame_graph(p: Params, machine: Machine) -> tuple[FrameGraph, dict]:
     else:
         graph.output(why_none="AO is off: no AO work at all")
     images = dict(images)
-    images["composite"] = np.where(mask[..., None], images["composite_full"],
-                                   get_format("A8R8G8B8").round_trip(gb.albedo))
+    if evaluation.pixels():  # (no picture at a level that evaluates no pixel)
+        images["composite"] = np.where(mask[..., None], images["composite_full"],
+                                       get_format("A8R8G8B8").round_trip(gb.albedo))
     return graph, images
 
 

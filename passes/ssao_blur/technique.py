@@ -226,7 +226,8 @@ def evaluate(p: Params, remapped: bool = False,
     the costs, as they are, but the images of the ARGB variant, whose horizontal shader holds
     its texels at fp16, differ (x360 computes them at fp32, ps3 stores each fetch and sum at
     float16); the other variants' images are the same on both machines."""
-    stored = get_format("R8").round_trip(input_image(p))
+    stored = get_format("R8").round_trip(input_image(p)) if evaluation.pixels() else \
+        np.zeros((p.height, p.width), np.float32)  # traced only: no input, no draw reads it
     images, done = blur_passes(stored, p.variant, remapped, alu_fp16, p.argb_h_precision == "fp32")
     return {"input": stored, **images}, done
 

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gpusim.draws import evaluation
 from gpusim.draws.capabilities import holds_half
 from gpusim.draws.draw import Draw, DrawRun, RenderTarget, executed_fetches, run_draw
 from gpusim.cost.pipeline import EvaluatedPass
@@ -82,7 +83,9 @@ def _material_texels(gb) -> np.ndarray:
 
 
 def evaluate_classification(gb, tile_px: int) -> tuple[tuple[EvaluatedPass, ...], Classification]:
-    """The DS passes over ``gb`` (evaluated, with both MRTs resolved after each) and the result."""
+    """The DS passes over ``gb`` (evaluated, with both MRTs resolved after each) and the result.
+    Traced only (``gpusim.draws.evaluation``: a level that reads no pixel) nothing is read back:
+    the classification is ``covered_classification``'s."""
     bits_f, mm_f = get_format(BITS_FORMAT), get_format(MINMAX_FORMAT)
     W, H = gb.width, gb.height
     tex = {"depth": TextureBinding("depth", get_format("D24S8"), W, H),
@@ -104,9 +107,21 @@ def evaluate_classification(gb, tile_px: int) -> tuple[tuple[EvaluatedPass, ...]
         texels = {"bits": run.outputs[0], "minmax": run.outputs[1]}
         shader, src_w, src_h = shaders.classify_reduce, w, h
     bits, mm = passes[-1].run.outputs[0], passes[-1].run.outputs[1]
+    if not passes[-1].run.evaluated:  # traced only: no read-back (``gpusim.draws.evaluation``)
+        return tuple(passes), covered_classification(bits.shape[1], bits.shape[0], tile_px)
     result = Classification(bits > 0.5, mm[..., 0].astype(np.float32), mm[..., 1].astype(np.float32),
                             tile_px)
     return tuple(passes), result
+
+
+def covered_classification(tiles_x: int, tiles_y: int, tile_px: int) -> Classification:
+    """What a level that evaluates no pixel assumes the classification reads back: no tile is
+    sky, each holds the default material alone, and each spans the whole depth range (D24 0 to
+    1: the frustum from near to far)."""
+    bits = np.zeros((tiles_y, tiles_x, 4), bool)
+    bits[..., 0] = True
+    return Classification(bits, np.zeros((tiles_y, tiles_x), np.float32),
+                          np.ones((tiles_y, tiles_x), np.float32), tile_px)
 
 
 def mini_frusta(cls: Classification, camera, width: int, height: int) -> np.ndarray:
@@ -162,7 +177,8 @@ def run_in_bands(draw: Draw, band_px: int = BAND_PX) -> DrawRun:
     indices stacked back: what one evaluation gives, without arrays of millions of pixels
     that every op streams through memory (the culling pass at thousands of lights)."""
     w, h = draw.coverage.width, draw.coverage.height
-    if draw.viewport is not None or draw.dest or any(rt.blend != "none" for rt in draw.targets):
+    if (draw.viewport is not None or draw.dest or any(rt.blend != "none" for rt in draw.targets)
+            or not evaluation.pixels()):  # (traced only: ``run_draw`` evaluates nothing)
         return run_draw(draw)
     trace = trace_shader(draw.name, draw.shader, draw.textures, **draw.params)
     rows = max(1, band_px // max(w, 1))
@@ -204,6 +220,9 @@ def evaluate_culling(planes: np.ndarray, sky_tiles: np.ndarray, lights_view: np.
     draw = Draw("cull_lights", shaders.cull_lights, {}, tex, texels,
                 [RenderTarget("culling", get_format(CULL_FORMAT), cols, tiles)], Coverage(cols, tiles, mask))
     run = run_in_bands(draw)
-    out = np.where(mask[..., None], run.outputs[0], 0.0) > 0.5
-    visible = out.reshape(tiles, cols * shaders.LIGHTS_PER_TEXEL)[:, :n]
+    if run.evaluated:
+        out = np.where(mask[..., None], run.outputs[0], 0.0) > 0.5
+        visible = out.reshape(tiles, cols * shaders.LIGHTS_PER_TEXEL)[:, :n]
+    else:  # traced only: no depth range to cull by, every light reaches every sky-free tile
+        visible = np.repeat(~sky_tiles.reshape(-1)[:, None], n, axis=1)
     return EvaluatedPass(draw.name, run), Culling(visible, cols)

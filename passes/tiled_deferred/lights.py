@@ -56,16 +56,22 @@ class Inputs:
 
 
 def gbuffer_inputs(gb) -> Inputs:
+    """The light draws' textures and texels from G-buffer ``gb``; traced only
+    (``gpusim.draws.evaluation``: a level that reads no pixel) zero texels of their sizes, which
+    no draw evaluates."""
     W, H = gb.width, gb.height
     cam = gb.camera
-    alb = np.concatenate([gb.albedo, np.full((H, W, 1), 0.3, np.float32)], axis=-1)
-    nrm = np.concatenate([gb.normal_view * 0.5 + 0.5, np.ones((H, W, 1), np.float32)], axis=-1)
     fmt = {k: get_format(f) for k, f in (("depth", "D24S8"), ("normal", "A8R8G8B8"),
                                           ("albedo", "A8R8G8B8"))}
     tex = {k: TextureBinding(k, f, W, H) for k, f in fmt.items()}
+    tan_y = math.tan(0.5 * cam.fov_y_rad)
+    if not evaluation.pixels():
+        texels = {k: np.zeros((H, W, f.channels), np.float32) for k, f in fmt.items()}
+        return Inputs(tex, texels, W, H, cam.kZ, cam.kW, (tan_y * cam.aspect, tan_y))
+    alb = np.concatenate([gb.albedo, np.full((H, W, 1), 0.3, np.float32)], axis=-1)
+    nrm = np.concatenate([gb.normal_view * 0.5 + 0.5, np.ones((H, W, 1), np.float32)], axis=-1)
     texels = {"depth": fmt["depth"].round_trip(gb.depth()[..., None]),
               "normal": fmt["normal"].round_trip(nrm), "albedo": fmt["albedo"].round_trip(alb)}
-    tan_y = math.tan(0.5 * cam.fov_y_rad)
     return Inputs(tex, texels, W, H, cam.kZ, cam.kW, (tan_y * cam.aspect, tan_y))
 
 

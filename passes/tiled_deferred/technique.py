@@ -129,11 +129,11 @@ def peak_bytes(p: Params) -> MemoryEstimate:
                           f"{p.lights_per_tile} lights per tile")
 
 
-@lru_cache(maxsize=4)
+@evaluation.cache(maxsize=4)
 def gbuffer(scene: str, width: int, height: int):
-    from gpusim.scene.raster import render  # deferred: numba kernels
-
-    return render(scene, width or None, height or None)
+    """The scene's G-buffer at the frame size; traced only (``gpusim.draws.evaluation``: a level
+    that reads no pixel) not rasterized: every pixel covered, no sky (``GBuffer.covered``)."""
+    return evaluation.scene_gbuffer(scene, width or None, height or None)
 
 
 def tile_lights(scene_lights, kind: str, count: int, seed: int = 5) -> list[dict]:
@@ -212,13 +212,11 @@ def culling_spheres(lights) -> np.ndarray:
     return np.asarray(rows, np.float32).reshape(-1, 4)
 
 
-@lru_cache(maxsize=4)
+@evaluation.cache(maxsize=4)
 def classification(scene_name: str, width: int, height: int):
-    """DS evaluated on the scene's G-buffer: its passes and the read-back classification. The
-    read-back decides the frame (sky tiles, each tile's depth range), so it is evaluated at every
-    level, a level that reads no pixel included (``gpusim.draws.evaluation``)."""
-    with evaluation.evaluating(True):
-        return tiled_classify.evaluate_classification(gbuffer(scene_name, width, height), TILE_PX)
+    """DS evaluated on the scene's G-buffer: its passes and the read-back classification
+    (traced only, ``tiled_classify.evaluate_classification``: no sky tile, one material)."""
+    return tiled_classify.evaluate_classification(gbuffer(scene_name, width, height), TILE_PX)
 
 
 @lru_cache(maxsize=8)
@@ -274,14 +272,10 @@ def culling(p: Params):
     return _culling(*_light_key(p))
 
 
-@lru_cache(maxsize=8)
+@evaluation.cache(maxsize=8)
 def _culling(scene_name, width, height, mode, kind, count, extra):
-    """C evaluated at every level (as ``classification``): its read-back decides the tile draws."""
-    with evaluation.evaluating(True):
-        return _culling_evaluated(scene_name, width, height, mode, kind, count, extra)
-
-
-def _culling_evaluated(scene_name, width, height, mode, kind, count, extra):
+    """C on the classification's mini-frusta (traced only, ``tiled_classify.evaluate_culling``:
+    every light reaches every sky-free tile)."""
     gb = gbuffer(scene_name, width, height)
     _, cls = classification(scene_name, width, height)
     planes = tiled_classify.mini_frusta(cls, gb.camera, gb.width, gb.height)
@@ -292,8 +286,6 @@ def _culling_evaluated(scene_name, width, height, mode, kind, count, extra):
 @evaluation.cache(maxsize=16)
 def _evaluate(p: Params, per_draw: int):
     """every_tile: the tiles' draws as one full-screen draw per constant-store load."""
-    from gpusim.scene.format import load_scene  # deferred: numba kernels
-
     gb = gbuffer(p.scene, p.width, p.height)
     inp = tiled_lights.gbuffer_inputs(gb)
     view = view_lights(p.scene, p.light_type, p.lights_per_tile, p.width, p.height)
@@ -311,23 +303,30 @@ def _evaluate(p: Params, per_draw: int):
         run = run_draw(draw)
         held = run.outputs[0]  # added into the buffer, rounded to fp16 by the blend
         done.append(EvaluatedPass(name, run))
-    hdr = np.where(gb.sky[..., None], 0.0, held[..., :3])
-    return {"lit": tonemap(hdr, gb, load_scene(p.scene).sky_color)}, tuple(done)
+    return _lit(p, held[..., :3], gb), tuple(done)
+
+
+def _lit(p: Params, hdr: np.ndarray, gb) -> dict[str, np.ndarray]:
+    """The lit picture (``tonemap``, the sky in its colour); none at a level that evaluates no
+    pixel (``gpusim.draws.evaluation``)."""
+    from gpusim.scene.format import load_scene  # deferred: numba kernels
+
+    if not evaluation.pixels():
+        return {}
+    hdr = np.where(gb.sky[..., None], 0.0, hdr)
+    return {"lit": tonemap(hdr, gb, load_scene(p.scene).sky_color)}
 
 
 @evaluation.cache(maxsize=8)
 def _evaluate_culled(p: Params, per_draw: tuple[tuple[str, int], ...]):
     """culled: every tile's own draws, from the culling read-back."""
-    from gpusim.scene.format import load_scene  # deferred: numba kernels
-
     gb = gbuffer(p.scene, p.width, p.height)
     _, cls = classification(p.scene, p.width, p.height)
     _, cul = culling(p)
     hdr, draws = tiled_lights.evaluate_tiles(tiled_lights.gbuffer_inputs(gb), list(frame_lights(p)),
                                              cul.visible, cls.zmin.shape[1], TILE_PX, dict(per_draw),
                                              p.specular, p.indexing)
-    hdr = np.where(gb.sky[..., None], 0.0, hdr)
-    return {"lit": tonemap(hdr, gb, load_scene(p.scene).sky_color)}, tuple(draws)
+    return _lit(p, hdr, gb), tuple(draws)
 
 
 def forget_evaluations() -> None:
@@ -375,7 +374,8 @@ def frame_graph(p: Params, machine: Machine) -> tuple[FrameGraph, dict, dict]:
     cull_ep, cul = culling(p)
     counts = cul.lights_per_tile().reshape(cls.zmin.shape)
     images = {"light_count": light_count_heatmap(counts, gb.width, gb.height, TILE_PX),
-              "classification": classification_image(cls, gb.width, gb.height, TILE_PX)}
+              "classification": classification_image(cls, gb.width, gb.height, TILE_PX)} \
+        if evaluation.pixels() else {}  # (no picture at a level that evaluates no pixel)
     graph = FrameGraph(NAME)
     src = ("depth", "gbuffer")
     for ep in ds_eps:
