@@ -47,17 +47,26 @@ def test_roofline_and_analytic_are_the_levels_that_evaluate_no_pixel():
     assert TRACED == ["roofline", "analytic"]
 
 
+def forget_all() -> None:
+    for tech, _ in reproduce.all_rows().values():
+        forget_everything(tech)
+
+
 @pytest.mark.parametrize("level", TRACED)
-def test_the_rows_of_a_level_without_pixels_evaluate_no_shader(monkeypatch, level):
-    """With the shader interpreter made to fail, every row of the fast techniques is still
-    predicted at ``level``: nothing evaluates a pixel (the caches forgotten first, so that no
-    earlier evaluation is reused)."""
-    forget_fast()
+def test_the_rows_of_a_level_without_pixels_evaluate_no_shader_and_render_no_scene(monkeypatch, level):
+    """With the shader interpreter and the scene rasterizer made to fail, every covered row is
+    still predicted at ``level``: nothing evaluates a pixel (every technique's caches forgotten
+    first, so that no earlier evaluation is reused)."""
+    from gpusim.scene import raster
+
+    forget_all()
     monkeypatch.setattr(draw_mod, "eval_shader", no_evaluation)
     monkeypatch.setattr(shader_evaluate.EvalBackend, "run", no_evaluation)
-    rows = reproduce.predict_rows(level, ids=fast_ids())
-    assert rows and all(r.predicted is not None and np.isfinite(r.predicted) for r in rows)
-    forget_fast()
+    monkeypatch.setattr(raster, "render", no_evaluation)
+    rows = reproduce.predict_rows(level, keep_evaluations=False)
+    assert len(rows) == len(reproduce.all_rows())
+    assert all(r.predicted is not None and np.isfinite(r.predicted) for r in rows)
+    forget_all()
 
 
 def test_the_patched_interpreter_would_catch_an_evaluation(monkeypatch):
