@@ -203,7 +203,7 @@ def _evaluate(p: Params, alu_fp16: bool = False):
     images, passes, _, _ = _evaluate(p, False)  # the depth and the AO do not depend on it
     gb = gbuffer(p)
     first = [ep for ep in passes if ep.name in ("linear_depth", "ao")]
-    kept = {k: images[k] for k in ("depth_view", "albedo", "ao_raw")}
+    kept = {k: images[k] for k in ("depth_view", "albedo", "ao_raw") if k in images}
     lin_tex = first[0].run.outputs[0][..., 0]
     return _after_ao(gb, p, kept, first, lin_tex, gb.depth().astype(np.float32), True, True)
 
@@ -229,9 +229,12 @@ def evaluate_gbuffer(gb, p: Params, with_left_out: bool = True, alu_fp16: bool =
     W, H = gb.width, gb.height
     cam = gb.camera
     kz_over_far, kw = cam.kZ / cam.far, cam.kW
-    depth = gb.depth().astype(np.float32)
-    images = {"depth_view": np.clip(gb.view_depth() / cam.far, 0, 1).astype(np.float32),
-              "albedo": gb.albedo}
+    if evaluation.pixels():
+        depth = gb.depth().astype(np.float32)
+        images = {"depth_view": np.clip(gb.view_depth() / cam.far, 0, 1).astype(np.float32),
+                  "albedo": gb.albedo}
+    else:  # traced only (``gpusim.draws.evaluation``): no draw reads the depth, no picture
+        depth, images = np.zeros((H, W), np.float32), {}
     passes: list[EvaluatedPass] = []
     ao_scale = 1 if (p.method == "hbao" and p.hbao_scale == "full") else 2
     aw, ah = max(1, W // ao_scale), max(1, H // ao_scale)
@@ -299,7 +302,8 @@ def _bilateral_upsample(gb, p: Params, depth, lin_tex, ao_img, low_size) -> Eval
     textures = {"depth": ("D24S8", depth), "ao": ("R8", ao_img), "lindepth": ("R16F", lin_tex)}
     power = NORMAL_POWER if p.bilateral_weights == "depth_normal" else 0
     if power:
-        encoded = (gb.normal_view * 0.5 + 0.5).astype(np.float32)
+        encoded = (gb.normal_view * 0.5 + 0.5).astype(np.float32) if evaluation.pixels() else \
+            np.zeros(gb.normal_view.shape, np.float32)  # traced only: no draw reads them
         textures["normal"] = ("A8R8G8B8", np.concatenate([encoded, np.ones_like(encoded[..., :1])], -1))
     return _draw("bilateral_upsample", shaders.bilateral_upsample,
                  {"low_size": low_size, "kz_over_far": cam.kZ / cam.far, "kw": cam.kW,

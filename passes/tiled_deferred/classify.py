@@ -90,8 +90,11 @@ def evaluate_classification(gb, tile_px: int) -> tuple[tuple[EvaluatedPass, ...]
     W, H = gb.width, gb.height
     tex = {"depth": TextureBinding("depth", get_format("D24S8"), W, H),
            "gbuffer": TextureBinding("gbuffer", get_format("A8R8G8B8"), W, H)}
-    texels = {"depth": get_format("D24S8").round_trip(gb.depth()[..., None].astype(np.float32)),
-              "gbuffer": _material_texels(gb)}
+    if evaluation.pixels():
+        texels = {"depth": get_format("D24S8").round_trip(gb.depth()[..., None].astype(np.float32)),
+                  "gbuffer": _material_texels(gb)}
+    else:  # traced only: no draw reads them
+        texels = {k: np.zeros((H, W, b.format.channels), np.float32) for k, b in tex.items()}
     shader = shaders.classify_first
     passes = []
     src_w, src_h = W, H
