@@ -8,7 +8,10 @@ A technique evaluates its passes once (a ``Draw`` of a shader function over a ``
 costed by its own callable (a resolve alone) returns ``PassCost``s of ``cost_draw`` and
 ``cost_resolve``. A draw of real triangles is a ``geometry_draw`` (``geometry_draws`` for cull
 "none") of a ``Polyhedron`` (``box``, ``cuboid``, ``light_volume``) seen by a ``Camera`` or
-``OrthoCamera``, run by ``run_geometry``. The
+``OrthoCamera``, run by ``run_geometry``. At a level that reads no pixel a technique's draws are
+traced only (``evaluation``, set by ``evaluation_for(level)`` where gpusim runs it): a technique
+that computes inputs or pictures of its own skips them where ``evaluation.pixels()`` is False,
+and keeps evaluations with ``evaluation.cache``, not ``functools.lru_cache``. The
 protocol it follows is ``Technique`` (``gpusim.technique.protocol``). The names behind these are
 the stage packages' own (the README's package map); this module adds none.
 
@@ -20,9 +23,10 @@ from __future__ import annotations
 
 import importlib
 
-from gpusim.cost.costing import cost_draw, cost_resolve
+from gpusim.cost.costing import cost_draw, cost_resolve, evaluation_for
 from gpusim.cost.levels import LEVELS, MAIN_LEVEL
 from gpusim.cost.pipeline import EvaluatedPass
+from gpusim.draws import evaluation
 from gpusim.draws.draw import Draw, DrawRun, RenderTarget, run_draw
 from gpusim.draws.geometry import Polyhedron, box, cuboid, light_volume
 from gpusim.draws.geometry_draw import geometry_draw, geometry_draws, run_geometry
@@ -57,9 +61,10 @@ __all__ = ["AlphaTest", "CPU_BUFFER", "Camera", "Coarse", "Coverage", "DepthStat
            "OrthoCamera", "PREDICATE_SIDES", "PassCost", "Polyhedron", "RenderState",
            "RenderTarget", "Row", "StencilState", "TARGET", "TEXTURE", "Technique",
            "TextureBinding", "available_machines", "box", "cost_draw", "cost_resolve", "cuboid",
-           "d24", "frame_estimate", "geometry_draw", "geometry_draws", "get_format",
-           "get_technique", "hiz_tile_px", "light_volume", "load_machine", "make_params",
-           "run_draw", "run_frame", "run_geometry", "run_graph", *DRIVERS]
+           "d24", "evaluation", "evaluation_for", "frame_estimate", "geometry_draw",
+           "geometry_draws", "get_format", "get_technique", "hiz_tile_px", "light_volume",
+           "load_machine", "make_params", "run_draw", "run_frame", "run_geometry", "run_graph",
+           *DRIVERS]
 
 
 def __getattr__(name: str):

@@ -46,9 +46,9 @@ def row_bottleneck(frame: FrameResult, metric: str, tech=None) -> str:
 def run_row(tech, row, machine: Machine, level: str, *, listener=None,
             between=None) -> tuple[float, FrameResult]:
     """A row's predicted value and the frame behind it, its draws evaluated as ``level`` needs
-    them (``costing.evaluation_for``: traced only at a level that reads no pixel); ``listener`` (``gpusim.cost.listen``)
-    is told every draw and resolve the row's runs cost; ``between`` (if given) is called after
-    the row's own run and before the run it is measured against."""
+    them (``costing.evaluation_for``: traced only at a level that reads no pixel); ``listener``
+    (``gpusim.cost.listen``) is told every draw and resolve the row's runs cost; ``between`` (if
+    given) is called after the row's own run and before the run it is measured against."""
     kw = run_keywords(tech.run, listener)
     with evaluation_for(level):
         frame = tech.run(make_params(tech.Params, row.params), machine, level, **kw)

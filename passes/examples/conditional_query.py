@@ -12,14 +12,12 @@ survives Hi-Z, tests the same tiles RSX's Z-pass report counts pixels in.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
-from functools import lru_cache
 
 import numpy as np
 
-from gpusim.draws import evaluation
-from gpusim.api import (PREDICATE_SIDES, Coarse, Coverage, DepthState, DepthStencil, Draw,
-                        EvaluatedPass, FrameGraph, HiZ, RenderState, RenderTarget, d24, get_format,
-                        hiz_tile_px, run_draw, run_graph)
+from gpusim.api import (Coarse, Coverage, DepthState, DepthStencil, Draw, EvaluatedPass, FrameGraph,
+                        HiZ, PREDICATE_SIDES, RenderState, RenderTarget, d24, evaluation,
+                        get_format, hiz_tile_px, run_draw, run_graph)
 
 NAME = "conditional_query"
 LDR = get_format("A8R8G8B8")

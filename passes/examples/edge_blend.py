@@ -12,13 +12,11 @@ evaluated per machine.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
-from functools import lru_cache
 
 import numpy as np
 
-from gpusim.draws import evaluation
 from gpusim.api import (Coverage, Draw, EvaluatedPass, FrameGraph, RenderTarget, TextureBinding,
-                        frame_estimate, get_format, run_draw, run_graph)
+                        evaluation, frame_estimate, get_format, run_draw, run_graph)
 
 NAME = "edge_blend"
 LDR = get_format("A8R8G8B8")

@@ -20,13 +20,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
-from functools import lru_cache
 
 import numpy as np
 
-from gpusim.draws import evaluation
 from gpusim.api import (Coverage, Draw, EvaluatedPass, FrameGraph, RenderTarget, TextureBinding,
-                        frame_estimate, get_format, run_draw, run_graph)
+                        evaluation, frame_estimate, get_format, run_draw, run_graph)
 
 NAME = "mip_downscale"
 LDR = get_format("A8R8G8B8")

@@ -20,13 +20,11 @@ modelled: on ps3 the pass is the sum of its sprites, 0.0075 ms.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
-from functools import lru_cache
 
 import numpy as np
 
-from gpusim.draws import evaluation
-from gpusim.api import (Coverage, Draw, FrameGraph, RenderTarget, TextureBinding, frame_estimate,
-                        get_format, run_draw, run_graph)
+from gpusim.api import (Coverage, Draw, FrameGraph, RenderTarget, TextureBinding, evaluation,
+                        frame_estimate, get_format, run_draw, run_graph)
 
 NAME = "sprite_draws"
 LDR = get_format("A8R8G8B8")

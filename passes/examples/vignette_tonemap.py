@@ -8,13 +8,11 @@ resolves it out of EDRAM on Xenos; on RSX both passes render straight into memor
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
-from functools import lru_cache
 
 import numpy as np
 
-from gpusim.draws import evaluation
 from gpusim.api import (Coverage, Draw, EvaluatedPass, FrameGraph, RenderTarget, TextureBinding,
-                        frame_estimate, get_format, run_draw, run_graph)
+                        evaluation, frame_estimate, get_format, run_draw, run_graph)
 
 NAME = "vignette_tonemap"  # the name results carry (file names, JSON, sweep rows)
 HDR, LDR = get_format("A16B16G16R16F"), get_format("A8R8G8B8")

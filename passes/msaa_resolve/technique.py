@@ -19,7 +19,6 @@ Published row (withheld): ``msaa_resolve.2x_to_1x.ps3.total_ms``.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
-from functools import lru_cache
 
 import numpy as np
 

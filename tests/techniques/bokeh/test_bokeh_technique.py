@@ -196,13 +196,18 @@ def test_edram_footprint_of_the_mrts():
 def test_run_by_file_writes_the_images(tmp_path, capsys):
     from gpusim.cli import main
 
-    assert main(["run", "passes/bokeh/technique.py", "--machine", "x360", "--level", "analytic",
+    # (the pictures need the pixels: a level that evaluates none, analytic, writes none)
+    assert main(["run", "passes/bokeh/technique.py", "--machine", "x360", "--level", "vector",
                  "--set", "width=320", "--set", "height=180", "--set", "variant=hex7",
-                 "--out", str(tmp_path)]) == 0
-    names = {p.name for p in tmp_path.glob("bokeh_*.png")}
+                 "--out", str(tmp_path / "vector")]) == 0
+    names = {p.name for p in (tmp_path / "vector").glob("bokeh_*.png")}
     assert {"bokeh_input.png", "bokeh_coc.png", "bokeh_result.png", "bokeh_bloom_input.png",
             "bokeh_kernel.png", "bokeh_kernel_rhombus0.png"} <= names
     assert "hex7_combine" in capsys.readouterr().out
+    assert main(["run", "passes/bokeh/technique.py", "--machine", "x360", "--level", "analytic",
+                 "--set", "width=320", "--set", "height=180", "--set", "variant=hex7",
+                 "--out", str(tmp_path / "analytic")]) == 0
+    assert not set((tmp_path / "analytic").glob("bokeh_input.png"))
 
 
 class _Data:
