@@ -236,7 +236,8 @@ def run_cropped(d: Draw, *, early_z: bool, alu_fp16: bool) -> DrawRun:
                   depth_stencil=None if r.depth_stencil is None else hs, tested_px=r.tested_px,
                   rop_mask=None if r.rop_mask is None else full(r.rop_mask, False),
                   hiz=d.hiz if r.hiz is not None else None, hiz_tiles_rejected=r.hiz_tiles_rejected,
-                  hiz_tiles_touched=r.hiz_tiles_touched, alu_fp16=r.alu_fp16, early_z=r.early_z)
+                  hiz_tiles_touched=r.hiz_tiles_touched, alu_fp16=r.alu_fp16, early_z=r.early_z,
+                  evaluated=r.evaluated)
     if r.a0_indices or r.branch_masks:
         raise GpusimError(f"draw {d.name}: a cropped run keeps no a0 indices or branch masks")
     return run

@@ -16,7 +16,7 @@ import math
 import numpy as np
 import pytest
 
-from gpusim.cost.costing import cost_draw, uses_real_lines
+from gpusim.cost.costing import cost_draw, evaluates_pixels, uses_real_lines
 from gpusim.draws.draw import Draw, RenderTarget, run_draw
 from gpusim.errors import GpusimError
 from gpusim.cost.levels import LEVELS
@@ -302,4 +302,7 @@ def test_a_pcf_on_a_branch_side_costs_only_where_it_runs(x360, ps3):
             continue
         for m in (x360, ps3):
             half, whole = cost_draw(m, run, level), cost_draw(m, full, level)
-            assert 0 < half.busy_clk["texture"] < whole.busy_clk["texture"], (m.name, level)
+            if evaluates_pixels(level):
+                assert 0 < half.busy_clk["texture"] < whole.busy_clk["texture"], (m.name, level)
+            else:  # no condition mask (analytic): every vector runs both sides
+                assert half.busy_clk["texture"] == whole.busy_clk["texture"], (m.name, level)
