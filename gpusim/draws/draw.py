@@ -2,7 +2,8 @@
 
 ``run_draw`` evaluates the shader (the pixels, and every fetch's real coordinates) and traces it
 (the instruction DAG) from the same source, into a ``DrawRun``, with the ``LineCache`` the costing
-fills. What a run costs is ``gpusim.cost`` (``costing.cost_draw``: one module per GPU, a table of
+fills; under ``evaluation.traced_only`` (the levels that read no pixel) it traces only
+(``traced_run``). What a run costs is ``gpusim.cost`` (``costing.cost_draw``: one module per GPU, a table of
 what each fidelity level asks of each unit), which reads this module; the cost itself is the
 record ``gpusim.records.draw_cost.DrawCost``.
 """
@@ -334,7 +335,9 @@ def run_draw(draw: Draw, trace: ir.Trace | None = None, programs: dict | None = 
     so a draw whose tests allow it (no alpha test, no oDepth) shades only the pixels that pass
     (the run's draw has them as coverage); without it, or for any other draw, the draw shades
     what it covers (less the tiles the coarse test rejects) and writes the pixels that pass
-    (``DrawRun.rop_mask``). What is written, and the buffer after, do not depend on it."""
+    (``DrawRun.rop_mask``). What is written, and the buffer after, do not depend on it.
+
+    Under ``evaluation.traced_only`` the shader is not evaluated (``traced_run``)."""
     viewport_targets.check_sizes(draw)
     if trace is None:
         trace = trace_shader(draw.name, draw.shader, draw.textures, **draw.params)
