@@ -16,7 +16,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from gpusim.cost import fetch, listen
-from gpusim.cost.costing import cost_draw, program, uses_real_lines
+from gpusim.cost.costing import as_costed, cost_draw, level_plan, program, uses_real_lines
 from gpusim.draws.draw import DrawRun, LineCache, LineKey
 from gpusim.machines import Machine
 from gpusim.cost.stream import stream_cost
@@ -79,7 +79,7 @@ def _split(ep: EvaluatedPass, tile_px: int) -> list[tuple[tuple[int, int], Evalu
                                branch_masks={b: [m[ys, xs] for m in ms] for b, ms in run.branch_masks.items()},
                                alu_fp16=run.alu_fp16, early_z=run.early_z,
                                fetch_coarse={e: (u[ys, xs], v[ys, xs]) for e, (u, v) in run.fetch_coarse.items()},
-                               exports_depth=run.exports_depth)
+                               exports_depth=run.exports_depth, evaluated=run.evaluated)
             out.append(((j, i), replace(ep, run=tile_run)))
     return out
 
@@ -146,7 +146,8 @@ def _tile_cost_key(run: DrawRun, line_reads: fetch.LineReads | None) -> tuple:
     parent (the trace, programs, textures, name, machine and level are the parent's): its
     coverage and targets, the screen a footprint is a share of, each fetch entry's lines per
     vector and each texture's distinct lines (``line_reads``: real-line levels; else each
-    texture's sampled region, ``fetch.sampled_footprint_bytes``), every a0
+    texture's sampled region, ``fetch.sampled_footprint_bytes``, or for a traced-only run
+    nothing more: its footprint is its coverage's and screen's), every a0
     read's distinct registers per vector, and every run of every dynamic branch's condition
     mask (which granules run which side, and so which fetches of a side are made). Two tiles
     with equal keys cost the same record."""
@@ -156,8 +157,12 @@ def _tile_cost_key(run: DrawRun, line_reads: fetch.LineReads | None) -> tuple:
     targets = (tuple((t.format, t.width, t.height, t.blend, t.write_mask) for t in d.targets),
                d.state)
     screen = None if d.viewport is None else tuple(d.viewport[2:])
-    lines = (tuple(fetch.sampled_footprint_bytes(run, n) for n in sorted(d.textures))
-             if line_reads is None else line_reads.of(run))
+    if line_reads is not None:
+        lines = line_reads.of(run)
+    elif run.evaluated:
+        lines = tuple(fetch.sampled_footprint_bytes(run, n) for n in sorted(d.textures))
+    else:  # a traced run's footprint follows from its coverage and screen, both in the key
+        lines = ()
     a0 = tuple((key, run.lines.a0[key].tobytes()) for key in sorted(run.lines.a0))
     branches = tuple((b, np.packbits(m).tobytes()) for b in sorted(run.branch_masks)
                      for m in run.branch_masks[b])
@@ -181,7 +186,8 @@ def _cost_tiles(machine: Machine, ep: EvaluatedPass, tiles: list[EvaluatedPass],
         if not shared or listen.issue_room(listener) > 0 or not reads <= run.lines.a0.keys():
             costs.append(cost_draw(machine, run, level, listener=listener))
             continue
-        key = _tile_cost_key(run, line_reads)
+        key = _tile_cost_key(run if line_reads is not None else as_costed(run, level_plan(machine, level)),
+                             line_reads)
         cost = memo.get(key)
         if cost is None:
             memo[key] = cost = cost_draw(machine, run, level)

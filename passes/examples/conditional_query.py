@@ -12,13 +12,12 @@ survives Hi-Z, tests the same tiles RSX's Z-pass report counts pixels in.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
-from functools import lru_cache
 
 import numpy as np
 
-from gpusim.api import (PREDICATE_SIDES, Coarse, Coverage, DepthState, DepthStencil, Draw,
-                        EvaluatedPass, FrameGraph, HiZ, RenderState, RenderTarget, d24, get_format,
-                        hiz_tile_px, run_draw, run_graph)
+from gpusim.api import (Coarse, Coverage, DepthState, DepthStencil, Draw, EvaluatedPass, FrameGraph,
+                        HiZ, PREDICATE_SIDES, RenderState, RenderTarget, d24, evaluation,
+                        get_format, hiz_tile_px, run_draw, run_graph)
 
 NAME = "conditional_query"
 LDR = get_format("A8R8G8B8")
@@ -61,7 +60,7 @@ def probe_coverage(p: Params) -> Coverage:
     return Coverage(p.width, p.height, mask)
 
 
-@lru_cache(maxsize=16)
+@evaluation.cache(maxsize=16)
 def evaluate(p: Params, tile: tuple[int, int], early_z: bool):
     """The probe (depth LESS against the wall's Hi-Z in ``tile`` tiles, its per-pixel test
     before the shader if ``early_z``) and the shading pass (no test: the same on every machine)."""

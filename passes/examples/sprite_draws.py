@@ -20,12 +20,11 @@ modelled: on ps3 the pass is the sum of its sprites, 0.0075 ms.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
-from functools import lru_cache
 
 import numpy as np
 
-from gpusim.api import (Coverage, Draw, FrameGraph, RenderTarget, TextureBinding, frame_estimate,
-                        get_format, run_draw, run_graph)
+from gpusim.api import (Coverage, Draw, FrameGraph, RenderTarget, TextureBinding, evaluation,
+                        frame_estimate, get_format, run_draw, run_graph)
 
 NAME = "sprite_draws"
 LDR = get_format("A8R8G8B8")
@@ -54,7 +53,7 @@ def sprite(sh, tint):
     sh.export(0, sh.tfetch("tex", sh.interp("uv", 2), filter="bilinear") * sh.const(tint))
 
 
-@lru_cache(maxsize=8)
+@evaluation.cache(maxsize=8)
 def evaluate(p: Params):
     """(the sprites' runs in issue order, the screen after them)."""
     rng = np.random.default_rng(7)

@@ -8,12 +8,11 @@ resolves it out of EDRAM on Xenos; on RSX both passes render straight into memor
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
-from functools import lru_cache
 
 import numpy as np
 
 from gpusim.api import (Coverage, Draw, EvaluatedPass, FrameGraph, RenderTarget, TextureBinding,
-                        frame_estimate, get_format, run_draw, run_graph)
+                        evaluation, frame_estimate, get_format, run_draw, run_graph)
 
 NAME = "vignette_tonemap"  # the name results carry (file names, JSON, sweep rows)
 HDR, LDR = get_format("A16B16G16R16F"), get_format("A8R8G8B8")
@@ -63,7 +62,7 @@ def fullscreen(name, shader, args, src, target, fmt, p: Params) -> EvaluatedPass
     return EvaluatedPass(name, run_draw(draw))
 
 
-@lru_cache(maxsize=16)
+@evaluation.cache(maxsize=16)
 def evaluate(p: Params):
     """The images and evaluated passes of ``p``: machine-independent, so cached per ``p``."""
     hdr = HDR.round_trip(hdr_image(p.width, p.height))     # the input at fp16 precision

@@ -19,10 +19,10 @@ Published row (withheld): ``msaa_resolve.2x_to_1x.ps3.total_ms``.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
-from functools import lru_cache
 
 import numpy as np
 
+from gpusim.draws import evaluation
 from gpusim.technique.budget import MemoryEstimate, frame_estimate
 from gpusim.draws.draw import Draw, RenderTarget, run_draw
 from gpusim.errors import GpusimError
@@ -79,7 +79,7 @@ def reference(surface: np.ndarray) -> np.ndarray:
     return 0.5 * (s[:, 0::2] + s[:, 1::2])
 
 
-@lru_cache(maxsize=8)
+@evaluation.cache(maxsize=8)
 def evaluate(p: Params):
     """(images, the downsample pass)."""
     check(p)

@@ -34,10 +34,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, replace
-from functools import lru_cache
 
 import numpy as np
 
+from gpusim.draws import evaluation
 from gpusim.cost import hiz_reload
 from gpusim.draws import hiz_state
 from gpusim.graph import query
@@ -141,7 +141,7 @@ def _state(method: str, samples: int, *, query_draw: bool = False) -> RenderStat
     return RenderState(depth=depth, alpha_test=alpha, cull=cull, msaa_samples=samples)
 
 
-@lru_cache(maxsize=2)
+@evaluation.cache(maxsize=2)
 def light_draws(scene: str, width: int, height: int, samples: int, faces: str,
                 tile: tuple[int, int], early_z: bool, alu_fp16: bool,
                 volumes: tuple[Volume, ...]) -> tuple[tuple[VolumeRun, ...], np.ndarray]:
@@ -236,7 +236,8 @@ def run_cropped(d: Draw, *, early_z: bool, alu_fp16: bool) -> DrawRun:
                   depth_stencil=None if r.depth_stencil is None else hs, tested_px=r.tested_px,
                   rop_mask=None if r.rop_mask is None else full(r.rop_mask, False),
                   hiz=d.hiz if r.hiz is not None else None, hiz_tiles_rejected=r.hiz_tiles_rejected,
-                  hiz_tiles_touched=r.hiz_tiles_touched, alu_fp16=r.alu_fp16, early_z=r.early_z)
+                  hiz_tiles_touched=r.hiz_tiles_touched, alu_fp16=r.alu_fp16, early_z=r.early_z,
+                  evaluated=r.evaluated)
     if r.a0_indices or r.branch_masks:
         raise GpusimError(f"draw {d.name}: a cropped run keeps no a0 indices or branch masks")
     return run
@@ -248,7 +249,7 @@ def _paste(dest: np.ndarray, part: np.ndarray, box) -> np.ndarray:
     return out
 
 
-@lru_cache(maxsize=2)
+@evaluation.cache(maxsize=2)
 def query_draws(scene: str, width: int, height: int, samples: int, tile: tuple[int, int],
                 early_z: bool, volumes: tuple[Volume, ...]) -> tuple[EvaluatedPass, ...]:
     """Every volume's front faces, depth-only (LESS_EQUAL, no write) against the scene's Hi-Z

@@ -23,10 +23,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field, replace
-from functools import lru_cache
 
 import numpy as np
 
+from gpusim.draws import evaluation
 from gpusim.technique.budget import MemoryEstimate, frame_estimate
 from gpusim.scene.format import frame_size
 from gpusim.draws.draw import Draw, RenderTarget, run_draw
@@ -130,28 +130,26 @@ def peak_bytes(p: Params) -> MemoryEstimate:
     return frame_estimate(w, h, fixed + per_sample * samples, lower)
 
 
-def _gbuffer(p: Params):
-    from gpusim.scene.format import load_scene  # deferred: numba kernels
-    from gpusim.scene.raster import render  # deferred: numba kernels
-
-    scene = load_scene(p.scene)
-    return render(scene, p.width or None, p.height or None)
-
-
 def gbuffer(p: Params):
     """The scene's G-buffer at the frame size (cached by scene and size, all that matter: the
-    parameter sets of one scene share one G-buffer, not one copy each)."""
+    parameter sets of one scene share one G-buffer, not one copy each). Traced only
+    (``gpusim.draws.evaluation``: a level that reads no pixel) the scene is not rasterized:
+    every pixel is covered (no sky tile is rejected), ``GBuffer.covered``."""
     return _scene_gbuffer(p.scene, p.width, p.height)
 
 
-@lru_cache(maxsize=4)
+@evaluation.cache(maxsize=4)
 def _scene_gbuffer(scene: str, width: int, height: int):
-    return _gbuffer(replace(Params(), scene=scene, width=width, height=height))
+    return evaluation.scene_gbuffer(scene, width or None, height or None)
 
 
 def _texels(fmt_name: str, values: np.ndarray) -> np.ndarray:
+    """``values`` stored at ``fmt_name``'s precision; traced only (``gpusim.draws.evaluation``)
+    zeros of their shape, which no draw evaluates."""
     fmt = get_format(fmt_name)
     v = values if values.ndim == 3 else values[..., None]
+    if not evaluation.pixels():
+        return np.zeros(v.shape[:2] + (fmt.channels,), np.float32)
     return fmt.round_trip(v)
 
 
@@ -198,14 +196,14 @@ def evaluation_params(p: Params) -> Params:
     return replace(p, **keep)
 
 
-@lru_cache(maxsize=16)
+@evaluation.cache(maxsize=16)
 def _evaluate(p: Params, alu_fp16: bool = False):
     if not alu_fp16:
         return evaluate_gbuffer(gbuffer(p), p)
     images, passes, _, _ = _evaluate(p, False)  # the depth and the AO do not depend on it
     gb = gbuffer(p)
     first = [ep for ep in passes if ep.name in ("linear_depth", "ao")]
-    kept = {k: images[k] for k in ("depth_view", "albedo", "ao_raw")}
+    kept = {k: images[k] for k in ("depth_view", "albedo", "ao_raw") if k in images}
     lin_tex = first[0].run.outputs[0][..., 0]
     return _after_ao(gb, p, kept, first, lin_tex, gb.depth().astype(np.float32), True, True)
 
@@ -216,7 +214,7 @@ def forget_evaluations() -> None:
     _remapped_blur.cache_clear()
 
 
-@lru_cache(maxsize=4)
+@evaluation.cache(maxsize=4)
 def _remapped_blur(p: Params) -> tuple:
     """The blur passes with resolve-remap fetches (``ssao_blur.uses_remap``) on the AO that
     ``evaluate`` computed: the same images as its blur, other passes."""
@@ -231,9 +229,12 @@ def evaluate_gbuffer(gb, p: Params, with_left_out: bool = True, alu_fp16: bool =
     W, H = gb.width, gb.height
     cam = gb.camera
     kz_over_far, kw = cam.kZ / cam.far, cam.kW
-    depth = gb.depth().astype(np.float32)
-    images = {"depth_view": np.clip(gb.view_depth() / cam.far, 0, 1).astype(np.float32),
-              "albedo": gb.albedo}
+    if evaluation.pixels():
+        depth = gb.depth().astype(np.float32)
+        images = {"depth_view": np.clip(gb.view_depth() / cam.far, 0, 1).astype(np.float32),
+                  "albedo": gb.albedo}
+    else:  # traced only (``gpusim.draws.evaluation``): no draw reads the depth, no picture
+        depth, images = np.zeros((H, W), np.float32), {}
     passes: list[EvaluatedPass] = []
     ao_scale = 1 if (p.method == "hbao" and p.hbao_scale == "full") else 2
     aw, ah = max(1, W // ao_scale), max(1, H // ao_scale)
@@ -301,7 +302,8 @@ def _bilateral_upsample(gb, p: Params, depth, lin_tex, ao_img, low_size) -> Eval
     textures = {"depth": ("D24S8", depth), "ao": ("R8", ao_img), "lindepth": ("R16F", lin_tex)}
     power = NORMAL_POWER if p.bilateral_weights == "depth_normal" else 0
     if power:
-        encoded = (gb.normal_view * 0.5 + 0.5).astype(np.float32)
+        encoded = (gb.normal_view * 0.5 + 0.5).astype(np.float32) if evaluation.pixels() else \
+            np.zeros(gb.normal_view.shape, np.float32)  # traced only: no draw reads them
         textures["normal"] = ("A8R8G8B8", np.concatenate([encoded, np.ones_like(encoded[..., :1])], -1))
     return _draw("bilateral_upsample", shaders.bilateral_upsample,
                  {"low_size": low_size, "kz_over_far": cam.kZ / cam.far, "kw": cam.kW,
@@ -362,8 +364,9 @@ def frame_graph(p: Params, machine: Machine) -> tuple[FrameGraph, dict]:
     else:
         graph.output(why_none="AO is off: no AO work at all")
     images = dict(images)
-    images["composite"] = np.where(mask[..., None], images["composite_full"],
-                                   get_format("A8R8G8B8").round_trip(gb.albedo))
+    if evaluation.pixels():  # (no picture at a level that evaluates no pixel)
+        images["composite"] = np.where(mask[..., None], images["composite_full"],
+                                       get_format("A8R8G8B8").round_trip(gb.albedo))
     return graph, images
 
 

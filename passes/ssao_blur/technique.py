@@ -15,6 +15,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from gpusim.draws import evaluation
 from gpusim.technique.budget import MemoryEstimate, frame_estimate
 from gpusim.technique.params import MAX_EDGE_PX
 from gpusim.draws.draw import Draw, RenderTarget, run_draw
@@ -216,7 +217,7 @@ def blur_passes(image: np.ndarray, variant: str, remapped: bool = False,
     return images, tuple(done)
 
 
-@lru_cache(maxsize=32)
+@evaluation.cache(maxsize=32)
 def evaluate(p: Params, remapped: bool = False,
              alu_fp16: bool = False) -> tuple[dict[str, np.ndarray], tuple]:
     """The images and the evaluated passes of ``p``: with resolve-remap fetches when
@@ -225,7 +226,8 @@ def evaluate(p: Params, remapped: bool = False,
     the costs, as they are, but the images of the ARGB variant, whose horizontal shader holds
     its texels at fp16, differ (x360 computes them at fp32, ps3 stores each fetch and sum at
     float16); the other variants' images are the same on both machines."""
-    stored = get_format("R8").round_trip(input_image(p))
+    stored = get_format("R8").round_trip(input_image(p)) if evaluation.pixels() else \
+        np.zeros((p.height, p.width), np.float32)  # traced only: no input, no draw reads it
     images, done = blur_passes(stored, p.variant, remapped, alu_fp16, p.argb_h_precision == "fp32")
     return {"input": stored, **images}, done
 

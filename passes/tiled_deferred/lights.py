@@ -18,7 +18,8 @@ import numpy as np
 
 from gpusim.io import progress
 from gpusim.draws.capabilities import holds_half
-from gpusim.draws.draw import Draw, DrawRun, LineCache, RenderTarget, executed_fetches
+from gpusim.draws import evaluation
+from gpusim.draws.draw import Draw, DrawRun, LineCache, RenderTarget, executed_fetches, run_draw
 from gpusim.shader.formats import get_format
 from gpusim.shader.ir import TextureBinding
 from gpusim.shader.lang import EvalBackend, trace_shader
@@ -55,16 +56,22 @@ class Inputs:
 
 
 def gbuffer_inputs(gb) -> Inputs:
+    """The light draws' textures and texels from G-buffer ``gb``; traced only
+    (``gpusim.draws.evaluation``: a level that reads no pixel) zero texels of their sizes, which
+    no draw evaluates."""
     W, H = gb.width, gb.height
     cam = gb.camera
-    alb = np.concatenate([gb.albedo, np.full((H, W, 1), 0.3, np.float32)], axis=-1)
-    nrm = np.concatenate([gb.normal_view * 0.5 + 0.5, np.ones((H, W, 1), np.float32)], axis=-1)
     fmt = {k: get_format(f) for k, f in (("depth", "D24S8"), ("normal", "A8R8G8B8"),
                                           ("albedo", "A8R8G8B8"))}
     tex = {k: TextureBinding(k, f, W, H) for k, f in fmt.items()}
+    tan_y = math.tan(0.5 * cam.fov_y_rad)
+    if not evaluation.pixels():
+        texels = {k: np.zeros((H, W, f.channels), np.float32) for k, f in fmt.items()}
+        return Inputs(tex, texels, W, H, cam.kZ, cam.kW, (tan_y * cam.aspect, tan_y))
+    alb = np.concatenate([gb.albedo, np.full((H, W, 1), 0.3, np.float32)], axis=-1)
+    nrm = np.concatenate([gb.normal_view * 0.5 + 0.5, np.ones((H, W, 1), np.float32)], axis=-1)
     texels = {"depth": fmt["depth"].round_trip(gb.depth()[..., None]),
               "normal": fmt["normal"].round_trip(nrm), "albedo": fmt["albedo"].round_trip(alb)}
-    tan_y = math.tan(0.5 * cam.fov_y_rad)
     return Inputs(tex, texels, W, H, cam.kZ, cam.kW, (tan_y * cam.aspect, tan_y))
 
 
@@ -162,7 +169,12 @@ def run_tile_draws(draws: list[Draw], trace, programs: dict, batched: str, tile_
     arithmetic of ``EvalBackend._uv``) and its own draw's constants (batched constants), cut
     back into one ``DrawRun`` per draw with the outputs, fetch coordinates and a0 indices its
     own evaluation gives. The draws share ``trace`` and ``programs``. A blended target's output
-    is left as the shader's float32 value, for the caller to blend in issue order (``accumulate``)."""
+    is left as the shader's float32 value, for the caller to blend in issue order (``accumulate``).
+    Traced only (``gpusim.draws.evaluation``, a level that reads no pixel): each draw's
+    ``run_draw``, its trace and coverage, no pixel evaluated."""
+    if not evaluation.pixels():
+        return [run_draw(d, trace, programs, alu_fp16=False if holds_half(trace) else None)
+                for d in draws]
     d0, n = draws[0], len(draws)
     sw, sh = d0.viewport[2:]
     local = np.arange(tile_px, dtype=np.float32)
