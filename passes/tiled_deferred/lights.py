@@ -20,6 +20,7 @@ from gpusim.io import progress
 from gpusim.draws.capabilities import holds_half
 from gpusim.draws import evaluation
 from gpusim.draws.draw import Draw, DrawRun, LineCache, RenderTarget, executed_fetches, run_draw
+from gpusim.shader.compiler import run as compiled
 from gpusim.shader.formats import get_format
 from gpusim.shader.ir import TextureBinding
 from gpusim.shader.lang import EvalBackend, trace_shader
@@ -161,6 +162,22 @@ def _light_table(kind: str, lights: list[dict], kinds: np.ndarray) -> np.ndarray
     return out
 
 
+def _compiled_batch(d0: Draw, batched: str, stacked: np.ndarray, tile_px: int, n: int,
+                    uv: np.ndarray, rows: np.ndarray):
+    """The packed evaluation by the shader's compiled kernel (``gpusim.shader.compiler``): the
+    shader recorded with the first draw's constants, each draw's own in the batched array's
+    registers; None where it does not compile (the interpreter then evaluates the batch)."""
+    prog = compiled.program(d0.name, d0.shader, d0.textures, **d0.params)
+    if prog is None:
+        return None
+    consts = compiled.batched_constants(prog, d0.params[batched], stacked)
+    if consts is None:
+        return None
+    return compiled.evaluate(prog, d0.textures, d0.texels, tile_px, n * tile_px,
+                             uv=uv.reshape(n * tile_px, tile_px, 2), constants=consts,
+                             const_rows=rows.astype(np.int32))
+
+
 def run_tile_draws(draws: list[Draw], trace, programs: dict, batched: str, tile_px: int) -> list[DrawRun]:
     """``run_draw`` of many draws of one shader that differ only in their viewport rectangle
     (at most ``tile_px`` square, no coverage mask, no render state) and in the constant array passed as
@@ -184,10 +201,12 @@ def run_tile_draws(draws: list[Draw], trace, programs: dict, batched: str, tile_
     uv[..., 0] = ((local[None, :] + x0[:, None]) / np.float32(max(sw, 1)))[:, None, :]
     uv[..., 1] = ((local[None, :] + y0[:, None]) / np.float32(max(sh, 1)))[:, :, None]
     rows = np.repeat(np.arange(n), tile_px * tile_px).reshape(n * tile_px, tile_px)
-    params = {**d0.params, batched: np.stack([d.params[batched] for d in draws])}
-    sh_ = EvalBackend(d0.name, d0.textures, d0.texels, tile_px, n * tile_px,
-                      uv=uv.reshape(n * tile_px, tile_px, 2), const_rows=rows)
-    sh_.run(d0.shader, **params)
+    stacked = np.stack([d.params[batched] for d in draws])
+    sh_ = _compiled_batch(d0, batched, stacked, tile_px, n, uv, rows)
+    if sh_ is None:
+        sh_ = EvalBackend(d0.name, d0.textures, d0.texels, tile_px, n * tile_px,
+                          uv=uv.reshape(n * tile_px, tile_px, 2), const_rows=rows)
+        sh_.run(d0.shader, **{**d0.params, batched: stacked})
     executed = executed_fetches(d0.name, trace, len(sh_.fetch_coords))
     outs = {}
     for i, rt in enumerate(d0.targets):

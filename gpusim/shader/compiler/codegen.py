@@ -5,7 +5,8 @@ Each op's lanes are float32 locals (``v<op>_<lane>``), a constant read's ``q<rea
 loop's carried value ``c<carry>_<lane>``; a loop is a loop (its count, start and step read from
 the kernel's ``LP`` argument, so draws that differ only in them share the kernel), a branch
 computes both sides for every pixel and selects, as the interpreter does. The arithmetic is
-``scalar_ops``' and the fetches ``sample.fetch_texel`` and ``sample.pcf_texel``, with their
+``scalar_ops``' and the fetches ``samplers``' (``sample.fetch_texel`` per sampler state) and
+``sample.pcf_texel``, with their
 coordinate state (bound size, offset) read from ``FB`` per fetch op. What the costing reads is
 written as the interpreter records it: each executed fetch's texel coordinates (``CU``, ``CV``,
 one row per entry in execution order), each a0 read's register per run (``A<read id>``) and
@@ -22,6 +23,7 @@ from dataclasses import dataclass
 from gpusim.shader import ir
 from gpusim.shader.backend import LANES
 from gpusim.shader.compiler.chunks import Stmt, module_body
+from gpusim.shader.compiler.samplers import sampler_name
 from gpusim.shader.compiler.record import CARRY, CREAD, Program, Unsupported
 from gpusim.shader.fetch_swizzle import selects
 
@@ -32,17 +34,8 @@ _HEADER = """import numpy as np
 from numba import njit
 from gpusim.shader.compiler.scalar_ops import (ONE, ZERO, a0_index, clamp_register, f_exp,
     f_frc, f_log, f_max, f_min, f_mova, f_rcp, f_rsq, f_sat, to_half)
-from gpusim.shader.sample import fetch_texel, pcf_texel
+from gpusim.shader.sample import pcf_texel
 """
-_SAMPLER = """
-
-@njit(cache=True, error_model='numpy')
-def fetch{0}(uu, vv, su, sv, ou, ov, bw, bh, texels, b0, b1, b2, b3):
-    return fetch_texel(uu, vv, su, sv, ou, ov, bw, bh, texels, {1}, {2}, {3}, {4}, b0, b1, b2, b3)
-"""
-"""One sampler state's fetch: ``fetch_texel`` with its filter and addressing fixed, compiled
-once per kernel and called by each of its fetches (a kernel of many fetches then compiles in
-seconds; inlining ``fetch_texel`` at each would take tens)."""
 
 
 @dataclass(frozen=True)
@@ -81,7 +74,7 @@ class _Writer:
         self.fetches: list[int] = []
         self.a0_reads: list[int] = []
         self.starts: set[int] = set()
-        self.samplers: list[tuple[bool, bool, bool, bool]] = []  # (bilinear, wrap, signed, border)
+        self.samplers: list[str] = []  # the ``samplers`` functions the fetches call
         self.loop_of = {op.id: op.loop for op in prog.ops}
         self.parent = {lp.id: lp.parent for lp in prog.trace.loops}
 
@@ -195,12 +188,10 @@ class _Writer:
             texel = ["pv_"]
         else:
             bil = op.filter in ("bilinear", "trilinear")
-            wrap = op.address == "wrap"
-            border = op.address == "border"
-            flags = (bil, wrap, bool(op.signed), border)
-            if flags not in self.samplers:
-                self.samplers.append(flags)
-            self.emit(f"cu_, cv_, t0_, t1_, t2_, t3_ = fetch{self.samplers.index(flags)}({u}, {v}, {state}, "
+            fn = sampler_name(bil, op.address, bool(op.signed))
+            if fn not in self.samplers:
+                self.samplers.append(fn)
+            self.emit(f"cu_, cv_, t0_, t1_, t2_, t3_ = {fn}({u}, {v}, {state}, "
                       f"T{slot}, BC[{k}, 0], BC[{k}, 1], BC[{k}, 2], BC[{k}, 3])")
             texel = [f"t{c}_" for c in range(b.format.channels)]
             if op.exp_bias:
@@ -292,5 +283,5 @@ def kernel_source(prog: Program, alu_fp16: bool) -> tuple[str, Layout]:
                     tuple(w.fetches), tuple(w.a0_reads), branches)
     stmts = [Stmt(len(line) - len(line.lstrip(" ")) - 12 >> 2, line.strip(), k in w.starts)
              for k, line in enumerate(w.lines)]
-    samplers = "".join(_SAMPLER.format(k, *f) for k, f in enumerate(w.samplers))
-    return _HEADER + samplers + module_body(stmts, layout.arguments(), {}), layout
+    imports = f"from gpusim.shader.compiler.samplers import {', '.join(sorted(w.samplers))}\n" if w.samplers else ""
+    return _HEADER + imports + module_body(stmts, layout.arguments(), {}), layout

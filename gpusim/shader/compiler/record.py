@@ -77,6 +77,9 @@ class Program:
     const_values: np.ndarray
     branch_conds: dict[int, Src] = field(default_factory=dict)
     select_branch: dict[int, int] = field(default_factory=dict)  # select op id -> its branch
+    arrays: dict[int, tuple[int, int]] = field(default_factory=dict)
+    """id of the values a constant array was given -> (its first register, its registers): where
+    a batched evaluation puts each draw's own values of that array (``run.batched_constants``)."""
 
 
 def _leaves(tree, out: list) -> bool:
@@ -118,6 +121,7 @@ class RecordBackend(TraceBackend):
         self.results: dict[int, Src] = {}
         self.values: dict[int, np.ndarray] = {}
         self.select_branch: dict[int, int] = {}
+        self.arrays: dict[int, tuple[int, int]] = {}
 
     def _emit(self, opcode, comps, srcs, **kw):
         oid = super()._emit(opcode, comps, srcs, **kw)
@@ -128,6 +132,7 @@ class RecordBackend(TraceBackend):
         if np.asarray(values).ndim == 3:
             raise Unsupported("batched constants")
         arr = super().consts(name, values)
+        self.arrays[id(values)] = (arr.register, len(arr))
         for k, row in enumerate(arr.values):
             self.values[arr.register + k] = row
         return arr
@@ -258,4 +263,4 @@ def record_program(name: str, shader, textures: dict[str, ir.TextureBinding], **
     for r, row in rec.values.items():
         values[r] = row
     return Program(trace, raw, rec.events, rec.reads, rec.carries, rec.results, values, conds,
-                   rec.select_branch)
+                   rec.select_branch, rec.arrays)

@@ -64,10 +64,27 @@ def _texels(prog: Program, name: str, b: ir.TextureBinding, data) -> np.ndarray:
     return data
 
 
+def batched_constants(prog: Program, given: np.ndarray, per_draw: np.ndarray) -> np.ndarray | None:
+    """The constant registers of many draws of ``prog`` (draws x registers x 4) that differ only
+    in the array the shader was given as ``given`` (``prog`` recorded with it): each draw's
+    ``per_draw`` values (draws x registers x comps) in that array's registers; None when the
+    shader made no constant array of ``given``."""
+    at = prog.arrays.get(id(given))
+    if at is None or per_draw.shape[1] != at[1]:
+        return None
+    out = np.repeat(prog.const_values[None], per_draw.shape[0], axis=0)
+    out[:, at[0]:at[0] + at[1], :per_draw.shape[2]] = per_draw
+    return out
+
+
 def evaluate(prog: Program, textures, texels: dict[str, np.ndarray], width: int, height: int,
-             viewport=None, *, alu_fp16: bool = False, interps=None) -> Evaluated | None:
+             viewport=None, *, alu_fp16: bool = False, interps=None, uv: np.ndarray | None = None,
+             constants: np.ndarray | None = None, const_rows: np.ndarray | None = None) -> Evaluated | None:
     """``prog`` evaluated over a ``width`` x ``height`` draw as ``EvalBackend`` would (its
-    arguments), or None when one of its inputs is not one the kernel takes."""
+    arguments), or None when one of its inputs is not one the kernel takes. Many draws packed
+    into one evaluation, as ``EvalBackend`` takes them: ``uv`` each pixel's own interpolant,
+    ``constants`` the draws' registers (``batched_constants``) and ``const_rows`` each pixel's
+    draw."""
     trace = prog.trace
     try:
         source, layout = kernel_source(prog, bool(alu_fp16))
@@ -78,7 +95,7 @@ def evaluate(prog: Program, textures, texels: dict[str, np.ndarray], width: int,
     fn = cache.kernel(source)
     shape = (height, width)
     ev = EvalBackend(trace.name, textures, texels, width, height, viewport, alu_fp16=alu_fp16,
-                     interps=interps)
+                     interps=interps, uv=uv)
     ins = [np.asarray(ev.interp(*trace.interps[k]).data, np.float32) for k in layout.interps]
     loops = np.array([(lp.count, lp.start, lp.step) for lp in trace.loops] or [(0, 0, 0)], np.int64)
     fb = np.zeros((max(len(layout.fetches), 1), 4), np.float64)
@@ -97,8 +114,11 @@ def evaluate(prog: Program, textures, texels: dict[str, np.ndarray], width: int,
         if r.mode == "a0":
             a0[r.read_id] = np.empty((trace.loop_trips(r.at_loop),) + shape, register_dtype(r.registers))
     masks = {b.id: np.empty((trace.loop_trips(b.loop),) + shape, np.bool_) for b in trace.branches}
-    rows = np.broadcast_to(np.zeros(1, np.int32), shape) if height and width else np.zeros(shape, np.int32)
-    fn(prog.const_values[None], rows, loops, fb, bc, *ins, *tex, *outs.values(), cu, cv,
+    if const_rows is not None:
+        rows = np.asarray(const_rows)
+    else:
+        rows = np.broadcast_to(np.zeros(1, np.int32), shape) if height and width else np.zeros(shape, np.int32)
+    fn(prog.const_values[None] if constants is None else constants, rows, loops, fb, bc, *ins, *tex, *outs.values(), cu, cv,
        *(a0[r] for r in layout.a0_reads), *(masks[b] for b in layout.branches))
     return Evaluated(outs, [(cu[e], cv[e]) for e in range(entries)],
                      {r: list(a) for r, a in a0.items() if len(a)},

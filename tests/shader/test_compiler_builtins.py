@@ -1,0 +1,103 @@
+"""Every built-in shader and example, compiled and interpreted, bit for bit: at the size its
+rows draw it, at an odd size, and with hostile texels (NaN, infinities, huge values, denormals),
+on each machine's ALUs; and run_draw gives the same run with either engine under partial
+coverage. Slow: it evaluates every distinct shader of the published rows (CI runs it)."""
+from __future__ import annotations
+
+import importlib
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gpusim.draws.draw import run_draw
+from gpusim.machines import load_machine
+from gpusim.shader.compiler import run as compiled
+from gpusim.technique.params import make_params
+from gpusim.units.coverage import Coverage
+from gpusim.validation import reproduce
+
+from engines import differences, same
+
+EXAMPLES = sorted(p.stem for p in (Path(__file__).parents[2] / "passes" / "examples").glob("*.py")
+                  if not p.stem.startswith("_"))
+LEFT_TO_THE_INTERPRETER = {"tex4_tri", "light_"}
+"""Shaders the compiler does not take, by name prefix: ``tex4_tri`` samples a mip-mapped texture
+(the LOD needs a quad's neighbours); the tiled light draws are evaluated many tiles at once by
+``passes.tiled_deferred.lights`` through the interpreter with batched constants."""
+
+
+class _Draws:
+    def __init__(self):
+        self.seen: dict[tuple, tuple] = {}
+
+    def on_draw(self, machine, run, cost) -> None:
+        d = run.draw
+        key = (d.name, bool(run.alu_fp16), d.coverage.width, d.coverage.height)
+        self.seen.setdefault(key, (machine, run))
+
+
+@pytest.fixture(scope="module")
+def shaded():
+    got = _Draws()
+    _, draws = reproduce.row_draws("vector")
+    for machine, run in draws:
+        got.on_draw(machine, run, None)
+    for name in EXAMPLES:
+        mod = importlib.import_module(f"passes.examples.{name}")
+        for m in ("x360", "ps3"):
+            mod.run(make_params(mod.Params, {}), load_machine(m), "vector", got)
+    return {k: v for k, v in got.seen.items()
+            if not any(k[0].startswith(p) for p in LEFT_TO_THE_INTERPRETER)}
+
+
+def _hostile(texels: dict) -> dict:
+    out = {}
+    rng = np.random.default_rng(7)
+    for name, a in texels.items():
+        if not (isinstance(a, np.ndarray) and a.dtype == np.float32):
+            out[name] = a
+            continue
+        b = a.copy()
+        flat = b.reshape(-1)
+        k = rng.choice(flat.size, size=min(flat.size, 97), replace=False)
+        flat[k] = np.array([np.nan, np.inf, -np.inf, 3e38, -1e30, 1e-42, -0.0], np.float32)[np.arange(k.size) % 7]
+        out[name] = b
+    return out
+
+
+@pytest.mark.slow
+def test_every_builtin_shader_compiles_bit_for_bit(shaded):
+    assert len(shaded) >= 40
+    bad = {}
+    for (name, fp16, w, h), (machine, run) in shaded.items():
+        d = run.draw
+        diff = differences(d, alu_fp16=fp16)
+        if not d.interpolants and not d.fragment_interpolants:
+            diff += [f"odd size: {x}" for x in differences(d, alu_fp16=fp16, width=max(1, w // 3) | 1,
+                                                           height=max(1, h // 5) | 1)]
+        with np.errstate(all="ignore"):
+            diff += [f"hostile: {x}" for x in differences(d, alu_fp16=fp16, texels=_hostile(d.texels))]
+        if diff:
+            bad[name] = diff[:3]
+    assert not bad, bad
+
+
+@pytest.mark.slow
+def test_run_draw_is_the_same_with_either_engine_under_partial_coverage(shaded, monkeypatch):
+    for (name, fp16, w, h), (machine, run) in list(shaded.items())[::6]:
+        d = run.draw
+        rng = np.random.default_rng(len(name))
+        mask = rng.random((h, w)) < 0.6
+        part = replace(d, coverage=Coverage(w, h, mask))
+        kw = dict(alu_fp16=run.alu_fp16, early_z=run.early_z, machine=None)
+        got = run_draw(part, **kw)
+        monkeypatch.setenv(compiled.ENGINE_ENV, "interpreter")
+        ref = run_draw(part, **kw)
+        monkeypatch.delenv(compiled.ENGINE_ENV)
+        assert got.trace == ref.trace, name
+        assert sorted(got.outputs) == sorted(ref.outputs), name
+        for t in ref.outputs:
+            assert same(ref.outputs[t], got.outputs[t]), (name, t)
+        assert len(got.fetch_coords) == len(ref.fetch_coords), name
