@@ -10,8 +10,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
-
 PREDICTED = "predicted"
 NOT_SET_UP = "not set up"
 
@@ -75,7 +73,14 @@ class LevelRun:
 
     @property
     def median_abs_error_pct(self) -> float:
-        return float(np.median(self.errors)) if self.errors else math.nan
+        # by hand, not numpy's median: this module is read by the registry, which ``gpusim --help``
+        # and every refused input load without numpy; the same figure: the middle value, or the two
+        # middle ones' sum halved as numpy's mean of them is, and NaN if an error is NaN
+        errors = sorted(self.errors)
+        if not errors or any(math.isnan(e) for e in errors):
+            return math.nan
+        mid = len(errors) // 2
+        return float(errors[mid]) if len(errors) % 2 else float((errors[mid - 1] + errors[mid]) / 2)
 
     @property
     def max_abs_error_pct(self) -> float:
