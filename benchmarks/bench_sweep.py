@@ -1,5 +1,9 @@
 """Speed of sweeps: ``python benchmarks/bench_sweep.py`` prints points per second.
 
+``--cli SPEC``: instead, ``gpusim sweep SPEC --workers N`` as a fresh process (this checkout's
+code), end to end: points a minute, the figure of issue 32's target (``cli_sweep``, which
+``bench_levels.py`` also prints).
+
 The same sweep (default: the 100-point ``ssao_blur`` sample of variant x width x height at the
 ``vector`` level, small buffers) run in-process, on the local process pool (``--workers``), and
 on a Dask ``LocalCluster`` of as many worker processes on loopback; each into a fresh CSV file,
@@ -17,6 +21,8 @@ memory).
 from __future__ import annotations
 
 import argparse
+import csv
+import os
 import subprocess
 import sys
 import tempfile
@@ -25,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from timing import process  # benchmarks/timing.py
 from gpusim.sweep import run_sweep
 from gpusim.sweep.backends import default_workers
 
@@ -33,6 +40,28 @@ SPEC = {"name": "bench", "technique": "ssao_blur", "machine": "x360", "level": "
         "params": {"variant": ["gauss9_point", "gauss9_bilinear_r8", "gauss9_bilinear_argb"],
                    "width": {"start": 32, "stop": 320, "step": 32},
                    "height": {"start": 18, "stop": 180, "step": 18}}}
+
+
+CHECKOUT = Path(__file__).resolve().parents[1]
+
+
+def checkout_env() -> dict:
+    """The environment that makes ``python -m gpusim.cli`` run this checkout's code."""
+    path = os.environ.get("PYTHONPATH")
+    return {**os.environ, "PYTHONPATH": str(CHECKOUT) + (os.pathsep + path if path else "")}
+
+
+def cli_sweep(spec: str, workers: int, out: Path) -> tuple[int, int, float, int]:
+    """``gpusim sweep spec --workers N --out out`` run as a fresh process into a new results
+    file: (points, failed points, wall seconds, peak resident MB of the largest of the process
+    and its workers, ``timing.process``)."""
+    args = ["-m", "gpusim.cli", "sweep", spec, "--workers", str(workers), "--out", str(out), "--no-progress"]
+    wall, peak_mb, code, err = process(args, checkout_env())
+    if code != 0:
+        raise SystemExit(f"gpusim {' '.join(args[2:])} failed ({code}): {err[-500:]}")
+    with open(out, newline="") as f:
+        rows = list(csv.DictReader(f))
+    return len(rows), sum(r.get("status") != "ok" for r in rows), wall, peak_mb
 
 
 def timed(label: str, out: Path, **kw) -> None:
@@ -89,9 +118,16 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=default_workers())
     ap.add_argument("--memory", action="store_true", help="bytes a sweep holds per point (see above)")
     ap.add_argument("--technique", default="reverse_hiz", help="with --memory: whose row is copied")
+    ap.add_argument("--cli", metavar="SPEC", help="time `gpusim sweep SPEC` as a fresh process instead")
     args = ap.parse_args()
     if args.memory:
         memory(args.technique, (20_000, 40_000, 80_000))
+        return
+    if args.cli:
+        with tempfile.TemporaryDirectory() as d:
+            n, failed, wall, _ = cli_sweep(args.cli, args.workers, Path(d) / "cli.csv")
+        print(f"gpusim sweep {args.cli} --workers {args.workers}: {n} points ({failed} failed) in "
+              f"{wall:.2f} s: {60 * n / wall:.0f} points a minute")
         return
     spec = args.spec or SPEC
     with tempfile.TemporaryDirectory() as d:
