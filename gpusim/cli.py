@@ -148,9 +148,11 @@ def _cmd_run(args) -> int:
 def _run_into(tech, params, machine, level: str, out_dir: Path | None):
     """The technique's checked frame (``technique.run_frame``), and with ``out_dir`` its files
     written there: images, draws, traces (the issue trace at the cycle level) and the page."""
-    from gpusim.views.issue_trace import IssueRecorder, write_issue_trace  # heavy
+    rec = None
+    if out_dir is not None and level == "cycle":  # the issue trace: only then its recorder's imports
+        from gpusim.views.issue_trace import IssueRecorder  # heavy
 
-    rec = IssueRecorder() if out_dir is not None and level == "cycle" else None
+        rec = IssueRecorder()
     listener, sources = rec, None
     if out_dir is not None:  # the page shows each costed draw's shader source
         from gpusim.cost.listen import Listeners  # heavy (numpy)
@@ -165,6 +167,8 @@ def _run_into(tech, params, machine, level: str, out_dir: Path | None):
 
         write_run(frame, out_dir)
         if rec is not None and rec.draws:
+            from gpusim.views.issue_trace import write_issue_trace  # heavy
+
             write_issue_trace(rec, out_dir / f"{frame.technique}_issue.trace.json")
         from gpusim.views.html.run import write_run_page  # heavy
 
