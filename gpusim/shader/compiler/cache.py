@@ -3,7 +3,7 @@ kernel in the kernel directory, whose numba cache (``cache=True``) sits beside i
 compiled by one run of gpusim is loaded, not compiled, by the next.
 
 The directory is ``$GPUSIM_KERNEL_CACHE``, else ``$XDG_CACHE_HOME/gpusim/kernels``, else
-``~/.cache/gpusim/kernels``. A kernel's file is named by the hash of its source, written to a
+``~/.cache/gpusim/kernels`` (where that cannot be made, the temporary directory). A kernel's file is named by the hash of its source, written to a
 temporary name and moved into place, so processes compiling one kernel at once (``gpusim
 sweep`` workers, test workers) each find a whole file.
 """
@@ -35,7 +35,11 @@ def kernel(source: str) -> Callable:
     if fn is not None:
         return fn
     folder = kernel_dir()
-    folder.mkdir(parents=True, exist_ok=True)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError:  # no writable cache home: this machine's temporary directory
+        folder = Path(tempfile.gettempdir()) / f"gpusim-kernels-{os.getuid()}"
+        folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"k_{key}.py"
     if not path.exists() or path.read_text() != source:
         fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
