@@ -13,6 +13,12 @@ WITH_SLOW_ENV = "GPUSIM_WITH_SLOW"
 one pool of workers, the longest tests dealt first, instead of a second session whose few long
 tests leave a core idle."""
 
+# The tests evaluate shaders with the interpreter (the reference) unless a test says otherwise:
+# every built-in shader and example is compared bit for bit with its compiled kernel
+# (tests/shader/test_compiler*.py), and compiling the kernels of every variant the tests draw
+# would cost minutes on a fresh machine.
+os.environ.setdefault("GPUSIM_SHADER_ENGINE", "interpreter")
+
 # Property tests draw the same examples on every run (a test must not pass or fail by chance);
 # a test's own @settings keep this as their parent.
 settings.register_profile("gpusim", derandomize=True, database=None)

@@ -30,7 +30,8 @@ def differences(draw, alu_fp16=False, width=None, height=None, texels=None, inte
     out = []
     if prog.trace != trace_shader(draw.name, draw.shader, draw.textures, **draw.params):
         out.append("trace")
-    got = compiled.evaluate(prog, draw.textures, tx, w, h, draw.viewport, alu_fp16=alu_fp16, interps=ip)
+    got = compiled.evaluate(prog, draw.textures, tx, w, h, draw.viewport, alu_fp16=alu_fp16, interps=ip,
+                           min_work=0)
     assert got is not None, f"{draw.name}: inputs not compiled"
     ref = eval_shader(draw.name, draw.shader, draw.textures, tx, w, h, draw.viewport,
                       alu_fp16=alu_fp16, interps=ip, **draw.params)

@@ -19,6 +19,11 @@ from gpusim.shader.lang import eval_shader, trace_shader
 from engines import same
 
 
+@pytest.fixture(autouse=True)
+def _compiled_engine(monkeypatch):
+    monkeypatch.setenv(compiled.ENGINE_ENV, "compiled")
+
+
 def _hostile(shape, seed=0) -> np.ndarray:
     rng = np.random.default_rng(seed)
     a = rng.uniform(-2, 2, shape).astype(np.float32)
@@ -34,7 +39,7 @@ def _compare(name, shader, textures, texels, w, h, alu_fp16=False, interps=None,
     prog = compiled.program(name, shader, textures, **params)
     assert prog is not None, "not compiled"
     assert prog.trace == trace_shader(name, shader, textures, **params)
-    got = compiled.evaluate(prog, textures, texels, w, h, alu_fp16=alu_fp16, interps=interps)
+    got = compiled.evaluate(prog, textures, texels, w, h, alu_fp16=alu_fp16, interps=interps, min_work=0)
     assert got is not None, "inputs not compiled"
     with np.errstate(all="ignore"):
         ref = eval_shader(name, shader, textures, texels, w, h, alu_fp16=alu_fp16, interps=interps,
@@ -198,7 +203,7 @@ def test_unsupported_constructs_fall_back():
     b = {"m": TextureBinding("m", FORMATS["A8R8G8B8"], 8, 8, levels=3)}
     prog = compiled.program("m", mipped, b)
     assert prog is not None
-    assert compiled.evaluate(prog, b, {"m": np.zeros((8, 8, 4), np.float32)}, 4, 4) is None
+    assert compiled.evaluate(prog, b, {"m": np.zeros((8, 8, 4), np.float32)}, 4, 4, min_work=0) is None
 
 
 def test_engine_env_chooses_and_refuses(monkeypatch):

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from gpusim.draws import interpolants as interpolation
 from gpusim.draws.draw import run_draw
 from gpusim.machines import load_machine
 from gpusim.shader.compiler import run as compiled
@@ -22,10 +23,16 @@ from engines import differences, same
 
 EXAMPLES = sorted(p.stem for p in (Path(__file__).parents[2] / "passes" / "examples").glob("*.py")
                   if not p.stem.startswith("_"))
-LEFT_TO_THE_INTERPRETER = {"tex4_tri", "light_"}
-"""Shaders the compiler does not take, by name prefix: ``tex4_tri`` samples a mip-mapped texture
-(the LOD needs a quad's neighbours); the tiled light draws are evaluated many tiles at once by
-``passes.tiled_deferred.lights`` through the interpreter with batched constants."""
+
+
+def left_to_the_interpreter(draw) -> bool:
+    """What the compiler leaves out, by rule (README, "How a shader is evaluated"): a mip-mapped
+    texture (its LOD needs a quad's neighbours) or texels not stored as float32 (H, W, C)."""
+    for name, b in draw.textures.items():
+        data = draw.texels.get(name)
+        if b.levels > 1 or not (isinstance(data, np.ndarray) and data.dtype == np.float32 and data.ndim == 3):
+            return True
+    return False
 
 
 class _Draws:
@@ -48,8 +55,7 @@ def shaded():
         mod = importlib.import_module(f"passes.examples.{name}")
         for m in ("x360", "ps3"):
             mod.run(make_params(mod.Params, {}), load_machine(m), "vector", got)
-    return {k: v for k, v in got.seen.items()
-            if not any(k[0].startswith(p) for p in LEFT_TO_THE_INTERPRETER)}
+    return {k: v for k, v in got.seen.items() if not left_to_the_interpreter(v[1].draw)}
 
 
 def _hostile(texels: dict) -> dict:
@@ -65,6 +71,11 @@ def _hostile(texels: dict) -> dict:
         flat[k] = np.array([np.nan, np.inf, -np.inf, 3e38, -1e30, 1e-42, -0.0], np.float32)[np.arange(k.size) % 7]
         out[name] = b
     return out
+
+
+@pytest.fixture(autouse=True)
+def _compiled_engine(monkeypatch):
+    monkeypatch.setenv(compiled.ENGINE_ENV, "compiled")
 
 
 @pytest.mark.slow
@@ -86,16 +97,21 @@ def test_every_builtin_shader_compiles_bit_for_bit(shaded):
 
 @pytest.mark.slow
 def test_run_draw_is_the_same_with_either_engine_under_partial_coverage(shaded, monkeypatch):
-    for (name, fp16, w, h), (machine, run) in list(shaded.items())[::6]:
+    whole = [(k, v) for k, v in shaded.items() if v[1].draw.viewport is None]
+    assert len(whole) >= 20
+    for (name, fp16, w, h), (machine, run) in whole[::3]:
         d = run.draw
         rng = np.random.default_rng(len(name))
         mask = rng.random((h, w)) < 0.6
         part = replace(d, coverage=Coverage(w, h, mask))
         kw = dict(alu_fp16=run.alu_fp16, early_z=run.early_z, machine=None)
-        got = run_draw(part, **kw)
+        compiled.evaluate(compiled.program(d.name, d.shader, d.textures, **d.params), d.textures,
+                          d.texels, w, h, d.viewport, alu_fp16=bool(run.alu_fp16),
+                          interps=interpolation.per_pixel(d), min_work=0)
+        got = run_draw(part, **kw)  # its kernel now compiled, run_draw takes it
         monkeypatch.setenv(compiled.ENGINE_ENV, "interpreter")
         ref = run_draw(part, **kw)
-        monkeypatch.delenv(compiled.ENGINE_ENV)
+        monkeypatch.setenv(compiled.ENGINE_ENV, "compiled")
         assert got.trace == ref.trace, name
         assert sorted(got.outputs) == sorted(ref.outputs), name
         for t in ref.outputs:

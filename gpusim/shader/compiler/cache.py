@@ -28,9 +28,20 @@ def kernel_dir() -> Path:
     return Path(base) / "gpusim" / "kernels"
 
 
+def _key(source: str) -> str:
+    return hashlib.sha256(source.encode()).hexdigest()[:24]
+
+
+def compiled(source: str) -> bool:
+    """Whether the kernel of ``source`` is loaded here or written by an earlier run (its
+    compiled code then in numba's cache beside it)."""
+    key = _key(source)
+    return key in _LOADED or (kernel_dir() / f"k_{key}.py").exists()
+
+
 def kernel(source: str) -> Callable:
     """The ``kernel`` function of module ``source``, compiled (or loaded from numba's cache)."""
-    key = hashlib.sha256(source.encode()).hexdigest()[:24]
+    key = _key(source)
     fn = _LOADED.get(key)
     if fn is not None:
         return fn

@@ -23,6 +23,10 @@ from gpusim.shader.evaluate import EvalBackend
 
 ENGINE_ENV = "GPUSIM_SHADER_ENGINE"
 ENGINES = ("compiled", "interpreter")
+COMPILE_MIN_WORK = 4_000_000
+"""Op-pixels (pixels times the ops executed, loops' trips counted) below which a draw whose
+kernel is not compiled yet is left to the interpreter: compiling takes seconds, interpreting such a
+draw milliseconds (a test's or a sweep's small draws; a 640x360 pass of 18 ops is above)."""
 
 
 def engine() -> str:
@@ -79,18 +83,23 @@ def batched_constants(prog: Program, given: np.ndarray, per_draw: np.ndarray) ->
 
 def evaluate(prog: Program, textures, texels: dict[str, np.ndarray], width: int, height: int,
              viewport=None, *, alu_fp16: bool = False, interps=None, uv: np.ndarray | None = None,
-             constants: np.ndarray | None = None, const_rows: np.ndarray | None = None) -> Evaluated | None:
+             constants: np.ndarray | None = None, const_rows: np.ndarray | None = None,
+             min_work: int = COMPILE_MIN_WORK) -> Evaluated | None:
     """``prog`` evaluated over a ``width`` x ``height`` draw as ``EvalBackend`` would (its
     arguments), or None when one of its inputs is not one the kernel takes. Many draws packed
     into one evaluation, as ``EvalBackend`` takes them: ``uv`` each pixel's own interpolant,
     ``constants`` the draws' registers (``batched_constants``) and ``const_rows`` each pixel's
-    draw."""
+    draw. A kernel not compiled yet is compiled only for a draw of ``min_work`` op-pixels or more
+    (``COMPILE_MIN_WORK``); None for a smaller one."""
     trace = prog.trace
     try:
         source, layout = kernel_source(prog, bool(alu_fp16))
         ops = {op.id: op for op in trace.ops}
         tex = [_texels(prog, name, textures[name], texels[name]) for name in layout.textures]
     except Unsupported:
+        return None
+    work = width * height * sum(trace.loop_trips(op.loop) for op in trace.ops)
+    if work < min_work and not cache.compiled(source):
         return None
     fn = cache.kernel(source)
     shape = (height, width)

@@ -89,13 +89,7 @@ def f_frc(a):
 @njit(cache=True, error_model="numpy")
 def f_mova(a):
     """``rint(nan_to_num(a))``: NaN 0, infinities +-FLT_MAX, then to the nearest even integer."""
-    if a != a:
-        return ZERO
-    if a > FLT_MAX:
-        return FLT_MAX
-    if a < -FLT_MAX:
-        return -FLT_MAX
-    return np.rint(a)
+    return np.rint(f_finite(a))
 
 
 @njit(cache=True, error_model="numpy")
