@@ -77,6 +77,11 @@ class EvalBackend(Backend):
                 shader(self, **params)
             finally:
                 self._quiet = False
+                # the run's values refer back to this backend: dropped here, a finished
+                # evaluation is freed when its run is, not at the next full garbage collection
+                self._literals.clear()
+                self._negations.clear()
+                self._coords.clear()
         return self
 
     def _declare_const(self, name, reg, size):

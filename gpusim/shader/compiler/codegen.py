@@ -189,16 +189,30 @@ class _Writer:
         else:
             bil = op.filter in ("bilinear", "trilinear")
             fn = sampler_name(bil, op.address, bool(op.signed))
-            if fn not in self.samplers:
-                self.samplers.append(fn)
-            self.emit(f"cu_, cv_, t0_, t1_, t2_, t3_ = {fn}({u}, {v}, {state}, "
-                      f"T{slot}, BC[{k}, 0], BC[{k}, 1], BC[{k}, 2], BC[{k}, 3])")
-            texel = [f"t{c}_" for c in range(b.format.channels)]
+            if at is None:
+                fn_used = f"row_{fn}"
+            else:
+                fn_used = fn
+            if fn_used not in self.samplers:
+                self.samplers.append(fn_used)
+            if at is None:  # a fetch of the whole row at once (``chunks``: a row statement)
+                self.emit(f"v{op.id}_8 = {u}")
+                self.emit(f"v{op.id}_9 = {v}")
+                self.begin()
+                self.emit(f"ROW row_{fn} v{op.id}_8 v{op.id}_9 {k} T{slot} "
+                          + " ".join(f"f{op.id}_{c}" for c in range(4)))
+                self.begin()
+                texel = [f"f{op.id}_{c}" for c in range(b.format.channels)]
+            else:
+                self.emit(f"cu_, cv_, t0_, t1_, t2_, t3_ = {fn}({u}, {v}, {state}, "
+                          f"T{slot}, BC[{k}, 0], BC[{k}, 1], BC[{k}, 2], BC[{k}, 3])")
+                texel = [f"t{c}_" for c in range(b.format.channels)]
             if op.exp_bias:
                 texel = [f"{t} * {_float(2.0 ** op.exp_bias)}" for t in texel]
-        self.emit("CU[fe, y, x] = cu_")
-        self.emit("CV[fe, y, x] = cv_")
-        self.emit("fe += 1")
+        if op.compare or at is not None:
+            self.emit("CU[fe, y, x] = cu_")
+            self.emit("CV[fe, y, x] = cv_")
+            self.emit("fe += 1")
         if op.compare:
             exprs = texel
         else:

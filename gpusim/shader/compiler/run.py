@@ -23,10 +23,10 @@ from gpusim.shader.evaluate import EvalBackend
 
 ENGINE_ENV = "GPUSIM_SHADER_ENGINE"
 ENGINES = ("compiled", "interpreter")
-COMPILE_MIN_WORK = 4_000_000
+COMPILE_MIN_WORK = 1_000_000
 """Op-pixels (pixels times the ops executed, loops' trips counted) below which a draw whose
 kernel is not compiled yet is left to the interpreter: compiling takes seconds, interpreting such a
-draw milliseconds (a test's or a sweep's small draws; a 640x360 pass of 18 ops is above)."""
+draw milliseconds (a test's or a sweep's small draws; a 640x360 pass of 5 ops is above)."""
 
 
 def engine() -> str:
