@@ -147,7 +147,7 @@ def _row_segment(stmt: Stmt, slot: dict[str, int], counters: list[str]) -> list[
             f"{fe} += 1"]
 
 
-def module_body(stmts: list[Stmt], arguments: list[str], interps: dict[int, int]) -> str:
+def module_body(stmts: list[Stmt], arguments: list[str]) -> str:
     """The chunk functions and ``kernel`` (``arguments`` its parameters, after which each chunk
     takes the row ``y``, ``R`` and ``CNT``): a chunk runs its segments one after another over
     the row, a row fetch as one call; values between segments pass through ``R``, interpolants

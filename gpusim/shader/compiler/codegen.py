@@ -298,4 +298,4 @@ def kernel_source(prog: Program, alu_fp16: bool) -> tuple[str, Layout]:
     stmts = [Stmt(len(line) - len(line.lstrip(" ")) - 12 >> 2, line.strip(), k in w.starts)
              for k, line in enumerate(w.lines)]
     imports = f"from gpusim.shader.compiler.samplers import {', '.join(sorted(w.samplers))}\n" if w.samplers else ""
-    return _HEADER + imports + module_body(stmts, layout.arguments(), {}), layout
+    return _HEADER + imports + module_body(stmts, layout.arguments()), layout

@@ -59,7 +59,7 @@ def program(name: str, shader, textures: dict[str, ir.TextureBinding], **params)
         return None
 
 
-def _texels(prog: Program, name: str, b: ir.TextureBinding, data) -> np.ndarray:
+def _texels(name: str, b: ir.TextureBinding, data) -> np.ndarray:
     if isinstance(data, (list, tuple)):
         data = mips.chain_of(b, data)[0]
     data = np.asarray(data)
@@ -95,7 +95,7 @@ def evaluate(prog: Program, textures, texels: dict[str, np.ndarray], width: int,
     try:
         source, layout = kernel_source(prog, bool(alu_fp16))
         ops = {op.id: op for op in trace.ops}
-        tex = [_texels(prog, name, textures[name], texels[name]) for name in layout.textures]
+        tex = [_texels(name, textures[name], texels[name]) for name in layout.textures]
     except Unsupported:
         return None
     work = width * height * sum(trace.loop_trips(op.loop) for op in trace.ops)
