@@ -7,9 +7,6 @@
 - Tiled deferred with ``--lights`` extra lights (x360's lights per draw): the light culling
   pass's evaluation (``tiled_classify.evaluate_culling``) and the culled tile light draws'
   (``tiled_lights.evaluate_tiles``).
-- ``--kernels``: sample ``_fetch_kernel`` (bilinear) serial against its ``prange`` twin over
-  growing pixel counts: the break-even behind ``sample.PARALLEL_MIN``. (evalops' add/mul/mad
-  and dp3/dp4 kernels stay serial: as prange twins they were no faster on an idle machine.)
 Best and median of N, compiled kernels (a first call is made before timing).
 """
 from __future__ import annotations
@@ -39,11 +36,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--lights", type=int, default=1000, help="tiled deferred's extra_lights")
-    ap.add_argument("--kernels", action="store_true", help="only the serial/parallel kernel figures")
     args = ap.parse_args()
-    if args.kernels:
-        kernels(max(args.repeat, 20))
-        return
     p = make_params(ssao_blur.Params, {"variant": "gauss9_bilinear_r8"})
     _, done = ssao_blur.evaluate(p)
     d = done[0].run.draw
@@ -63,23 +56,6 @@ def main() -> None:
     lo, med = best_of(lambda: ssao.evaluate_gbuffer(gb, sp), max(1, args.repeat // 2))
     print(f"ssao evaluate_gbuffer {gb.width}x{gb.height}: best {lo:6.2f} s, median {med:6.2f} s")
     tiled(args.lights, max(1, args.repeat // 2))
-
-
-def kernels(repeat: int) -> None:
-    """Serial against parallel (``prange``) ``_fetch_kernel`` (one bilinear fetch) at growing
-    pixel counts, best of ``repeat``: the break-even behind ``sample.PARALLEL_MIN``."""
-    from gpusim.shader import sample
-
-    rng = np.random.default_rng(0)
-    tex = rng.uniform(size=(360, 640, 1)).astype(np.float32)
-    for px in (2048, 8192, 32768, 65536, 230400):
-        uv = rng.uniform(size=(px, 2)).astype(np.float32)
-        a = (uv, 640.0, 360.0, 0.5, 0.0, 640, 360, tex, True, False, False, False, np.zeros(1, np.float32),
-             np.empty(px, np.float32), np.empty(px, np.float32), np.empty((px, 1), np.float32))
-        sample._fetch_kernel(*a), sample._fetch_kernel_par(*a)
-        ts = best_of(lambda: sample._fetch_kernel(*a), repeat)[0]
-        tp = best_of(lambda: sample._fetch_kernel_par(*a), repeat)[0]
-        print(f"fetch {px:6d} px: serial {ts * 1e6:7.0f} us, parallel {tp * 1e6:7.0f} us")
 
 
 def tiled(extra_lights: int, repeat: int) -> None:

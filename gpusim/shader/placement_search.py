@@ -3,7 +3,9 @@
 lane, ``fetch_swizzle``): greedy first-fit packs such values worse than free ones, so the listing
 would use more registers than the program's register space says. The search tries each value's
 registers, halves and lanes in turn, in issue order, up to ``NODE_BUDGET`` steps; None when it
-finds none in that many (the caller keeps its greedy placement).
+finds none in that many (the caller keeps its greedy placement), or at once when the values live
+together at some issue need more register slots than ``target`` registers have (``peak_slots``):
+then no placement exists, and the search would only spend its budget finding none.
 """
 from __future__ import annotations
 
@@ -25,7 +27,7 @@ def search(items: list[tuple], target: int, fp16_slots: int) -> dict | None:
     """``items``: (start, end, value id, kept components, half, pins {component: lane} or None)
     in issue order; returns value id -> (register, fp16 slots taken, file, {component: lane}),
     or None."""
-    if len(items) > MAX_VALUES:
+    if len(items) > MAX_VALUES or peak_slots(items, fp16_slots) > SLOTS * target:
         return None
     regs: list[list[int | None]] = []  # per register: the end of the value in each slot
     choice: dict = {}
@@ -60,6 +62,25 @@ def search(items: list[tuple], target: int, fp16_slots: int) -> dict | None:
         return choice if dfs(0) else None
     except _GiveUp:
         return None
+
+
+def _slots(kept: list[int], half: bool, fp16_slots: int) -> int:
+    """Register slots a value takes: one per component in a half of a register (an fp16 value
+    where a register holds two), else two."""
+    return len(kept) if half and fp16_slots == 1 else 2 * len(kept)
+
+
+def peak_slots(items: list[tuple], fp16_slots: int) -> int:
+    """The most slots the values live at any value's issue take together (a value is live at
+    another's start while its end is later, as ``_busy`` counts a slot taken): a lower bound on
+    what any placement needs."""
+    live: list[tuple[int, int]] = []
+    peak = 0
+    for start, end, _, kept, half, _ in items:
+        live = [(e, n) for e, n in live if e > start]
+        live.append((end, _slots(kept, half, fp16_slots)))
+        peak = max(peak, sum(n for _, n in live))
+    return peak
 
 
 def _busy(slots: list, start: int) -> list[bool]:

@@ -16,31 +16,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import multiprocessing
-import threading
-
-from numba import get_num_threads, njit, prange
+from numba import njit
 
 BILINEAR_WEIGHT_BITS = 8
-
-# Pixels x channels from which ``fetch`` runs its pixel loop on numba's threads (``prange``):
-# on an idle 2-core machine the parallel kernel is faster from ~2k pixels, but a launch whose
-# second thread finds its core busy waits milliseconds, so only large fetches take it
-# (benchmarks/bench_eval.py --kernels).
-PARALLEL_MIN = 32768
-
-
-def use_parallel(elements: int) -> bool:
-    """Whether a fetch over ``elements`` outputs takes ``_fetch_kernel_par``: large enough work,
-    in the main thread of a process that is not a pool's worker, with more than one numba thread.
-
-    A second thread only pays when a core is idle: ``gpusim sweep`` workers share the cores with
-    their siblings, where a launch waits milliseconds for its threads; numba's workqueue layer
-    (the fallback where neither TBB nor OpenMP loads) aborts on launches from two threads at
-    once, so a caller's own threads (a Dask worker's) keep the serial kernel too. Both kernels
-    compute every output by the same operations, so the choice never changes a bit."""
-    return (elements >= PARALLEL_MIN and threading.current_thread() is threading.main_thread()
-            and multiprocessing.parent_process() is None and get_num_threads() > 1)
 
 
 def _axis(coord: np.ndarray, size: int, filt: str, wrap: bool):
@@ -244,43 +222,26 @@ def fetch_texel(uu, vv, scale_u, scale_v, off_u, off_v, bind_w, bind_h, texels, 
             _bilinear(texels, iv0, iv1, iu0, iu1, fu, fv, gu, gv, 3, border, b3, signed))
 
 
-@njit(cache=True, inline="always")
-def _fetch_pixel(p, uv, scale_u, scale_v, off_u, off_v, bind_w, bind_h, texels, bilinear, wrap,
-                 signed, border, bc, cu, cv, out):
-    """Pixel ``p`` of ``_fetch_kernel``: writes only ``cu[p]``, ``cv[p]`` and ``out[p]`` (the
-    serial and parallel loops share it, so they compute the same bits)."""
-    nc = out.shape[1]
-    cu[p], cv[p], t0, t1, t2, t3 = fetch_texel(
-        uv[p, 0], uv[p, 1], scale_u, scale_v, off_u, off_v, bind_w, bind_h, texels, bilinear,
-        wrap, signed, border, bc[0], bc[min(1, nc - 1)], bc[min(2, nc - 1)], bc[min(3, nc - 1)])
-    out[p, 0] = t0
-    if nc > 1:
-        out[p, 1] = t1
-    if nc > 2:
-        out[p, 2] = t2
-    if nc > 3:
-        out[p, 3] = t3
-
-
 @njit(cache=True)
 def _fetch_kernel(uv, scale_u, scale_v, off_u, off_v, bind_w, bind_h, texels, bilinear, wrap,
                   signed, border, bc, cu, cv, out):
     """Every pixel of one fetch: the coordinate arithmetic of ``EvalBackend.tfetch`` (float64),
     the float32 coordinates it records, then ``sample`` (which re-applies ``texel_coords``) with
-    float32 filtering; ``signed`` maps the result to [-1, 1] in float32."""
+    float32 filtering; ``signed`` maps the result to [-1, 1] in float32. One thread: a pixel loop
+    split over numba's threads (``prange``) took 20 s to compile for each layout of its arrays,
+    and waited milliseconds for its second thread on a busy core."""
+    nc = out.shape[1]
     for p in range(uv.shape[0]):
-        _fetch_pixel(p, uv, scale_u, scale_v, off_u, off_v, bind_w, bind_h, texels, bilinear,
-                     wrap, signed, border, bc, cu, cv, out)
-
-
-@njit(cache=True, parallel=True)
-def _fetch_kernel_par(uv, scale_u, scale_v, off_u, off_v, bind_w, bind_h, texels, bilinear,
-                      wrap, signed, border, bc, cu, cv, out):
-    """``_fetch_kernel`` with its pixels split over numba's threads (each pixel writes only its
-    own outputs: no reduction, the same bits)."""
-    for p in prange(uv.shape[0]):
-        _fetch_pixel(p, uv, scale_u, scale_v, off_u, off_v, bind_w, bind_h, texels, bilinear,
-                     wrap, signed, border, bc, cu, cv, out)
+        cu[p], cv[p], t0, t1, t2, t3 = fetch_texel(
+            uv[p, 0], uv[p, 1], scale_u, scale_v, off_u, off_v, bind_w, bind_h, texels, bilinear,
+            wrap, signed, border, bc[0], bc[min(1, nc - 1)], bc[min(2, nc - 1)], bc[min(3, nc - 1)])
+        out[p, 0] = t0
+        if nc > 1:
+            out[p, 1] = t1
+        if nc > 2:
+            out[p, 2] = t2
+        if nc > 3:
+            out[p, 3] = t3
 
 
 def fetch(texels: np.ndarray, uv: np.ndarray, size: tuple[int, int], offset, filt: str,
@@ -300,9 +261,8 @@ def fetch(texels: np.ndarray, uv: np.ndarray, size: tuple[int, int], offset, fil
     cu = np.empty(n, np.float32)
     cv = np.empty(n, np.float32)
     out = np.empty((n, nc), np.float32)
-    kernel = _fetch_kernel_par if use_parallel(n * nc) else _fetch_kernel
     bc = np.zeros(nc, np.float32) if border is None else np.asarray(border, np.float32)[:nc]
-    kernel(flat, float(size[0]), float(size[1]), float(offset[0]), float(offset[1]),
+    _fetch_kernel(flat, float(size[0]), float(size[1]), float(offset[0]), float(offset[1]),
            int(size[0]), int(size[1]), texels, filt == "bilinear", bool(wrap) and border is None,
            bool(signed), border is not None, np.ascontiguousarray(bc), cu, cv, out)
     return cu.reshape(lead), cv.reshape(lead), out.reshape(lead + (nc,))

@@ -98,45 +98,17 @@ def test_fetch_of_a_broadcast_uv_keeps_its_shape():
 @pytest.mark.parametrize("filt", ["point", "bilinear"])
 @pytest.mark.parametrize("wrap", [False, True])
 @pytest.mark.parametrize("channels", [1, 4])
-def test_parallel_fetch_kernel_is_bit_identical_to_serial(filt, wrap, channels):
-    """``_fetch_kernel_par`` against ``_fetch_kernel`` over a large strided uv (adversarial
-    coordinates: NaN, infinities, huge, texel edges), a bound size unlike the texels' and signed
-    reads, and ``fetch`` at that size (the parallel twin) against the numpy reference."""
-    from gpusim.shader import sample as smp
-
+def test_a_large_strided_fetch_is_the_reference(filt, wrap, channels):
+    """``fetch`` over 40,000 pixels of a strided uv (adversarial coordinates: NaN, infinities,
+    huge, texel edges), at a bound size unlike the texels' and with signed reads, against the
+    numpy reference."""
     rng = np.random.default_rng(channels * 4 + wrap * 2 + (filt == "point"))
     w, h = 64, 36
     texels = rng.uniform(-3, 3, (h, w, channels)).astype(np.float32)
     texels.flat[::7] = np.float32(1e38)
-    uv4 = np.empty((200, 200, 4), np.float32)  # 40,000 pixels, above PARALLEL_MIN
+    uv4 = np.empty((200, 200, 4), np.float32)
     uv4[..., :2] = rng.choice(_adversarial_uv(rng, w, h).reshape(-1), (200, 200, 2))
-    flat = uv4[..., :2].reshape(-1, 2)
     for size, offset, signed in [((w, h), (0.5, -0.5), False), ((w + 1, 2 * h), (-1.3333, 1e9), True)]:
-        res = []
-        for kernel in (smp._fetch_kernel, smp._fetch_kernel_par):
-            cu = np.full(flat.shape[0], np.nan, np.float32)
-            cv = cu.copy()
-            out = np.full((flat.shape[0], channels), np.nan, np.float32)
-            kernel(flat, float(size[0]), float(size[1]), float(offset[0]), float(offset[1]),
-                   size[0], size[1], texels, filt == "bilinear", wrap, signed, False,
-                   np.zeros(channels, np.float32), cu, cv, out)
-            res.append((cu, cv, out))
-        for s, p in zip(*res):
-            _same(p, s)
         for g, r in zip(fetch(texels, uv4[..., :2], size, offset, filt, wrap, signed),
                         _reference(texels, uv4[..., :2], size, offset, filt, wrap, signed)):
             _same(g, r)
-
-
-def test_parallel_fetch_is_main_process_main_thread_only():
-    """Small fetches and other threads take the serial kernel (see ``use_parallel``)."""
-    import threading
-
-    from gpusim.shader import sample as smp
-
-    assert not smp.use_parallel(smp.PARALLEL_MIN - 1)
-    seen = []
-    t = threading.Thread(target=lambda: seen.append(smp.use_parallel(10 ** 7)))
-    t.start()
-    t.join()
-    assert seen == [False]

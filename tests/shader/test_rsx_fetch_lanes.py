@@ -66,3 +66,29 @@ def test_a_placement_search_of_more_values_than_its_bound_keeps_the_greedy_place
     assert placement_search.search(items, 3, 1) is None
     few = items[:8]
     assert placement_search.search(few, 1, 1) is not None  # one at a time in one w lane
+
+
+def test_the_slot_bound_refuses_only_placements_the_search_cannot_find(monkeypatch):
+    """``peak_slots`` over ``SLOTS * target`` answers None without searching: on random value
+    sets, every one the bound refuses is one the unbounded search finds no placement for."""
+    import random
+
+    from gpusim.shader import placement_search as ps
+
+    rng = random.Random(5)
+    cases = []
+    for _ in range(400):
+        items, t = [], 0
+        for vid in range(rng.randint(1, 9)):
+            t += rng.randint(0, 2)
+            kept = sorted(rng.sample(range(4), rng.randint(1, 4)))
+            pins = {kept[0]: rng.randrange(4)} if rng.random() < 0.3 else None
+            items.append((t, t + rng.randint(1, 6), vid, kept, rng.random() < 0.4, pins))
+        target, fp16 = rng.randint(1, 3), rng.choice((1, 2))
+        if ps.peak_slots(items, fp16) > ps.SLOTS * target:
+            cases.append((items, target, fp16))
+    assert len(cases) > 50
+    monkeypatch.setattr(ps, "peak_slots", lambda items, fp16_slots: 0)
+    monkeypatch.setattr(ps, "NODE_BUDGET", 10 ** 9)
+    for items, target, fp16 in cases:
+        assert ps.search(items, target, fp16) is None, items
