@@ -26,12 +26,20 @@ settings.load_profile("gpusim")
 
 
 @pytest.fixture(scope="session")
-def main_rows():
-    """Row id -> RowResult of every row the implemented techniques cover, at the main level."""
+def main_row_draws():
+    """(rows, [(machine, DrawRun)]): every covered row at the main level and every shaded draw
+    its passes cost (``reproduce.row_draws``), predicted once per test session for the tests that
+    read the rows and those that check each draw (the compiler's, the cycle level's)."""
     from gpusim.cost.levels import MAIN_LEVEL
-    from gpusim.validation.reproduce import predict_rows
+    from gpusim.validation.reproduce import row_draws
 
-    rows = predict_rows(MAIN_LEVEL)
+    return row_draws(MAIN_LEVEL)
+
+
+@pytest.fixture(scope="session")
+def main_rows(main_row_draws):
+    """Row id -> RowResult of every row the implemented techniques cover, at the main level."""
+    rows = main_row_draws[0]
     by_id = {r.id: r for r in rows}
     assert len(by_id) == len(rows), "a row id is predicted twice"
     return by_id
@@ -68,7 +76,7 @@ def ps3():
     return load_machine("ps3")
 
 
-SHARED_PREDICTIONS = frozenset({"main_rows", "rows_at"})
+SHARED_PREDICTIONS = frozenset({"main_rows", "main_row_draws", "rows_at"})
 
 
 def pytest_collection_modifyitems(config, items):

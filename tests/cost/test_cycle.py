@@ -23,7 +23,6 @@ from gpusim.draws.draw import Draw, RenderTarget, run_draw
 from gpusim.errors import GpusimError
 from gpusim.cost.levels import LEVELS, MAIN_LEVEL
 from gpusim.machines import load_machine
-from gpusim.validation import reproduce
 from gpusim.validation.reproduce import parse_levels
 from gpusim.shader.formats import get_format
 from gpusim.shader.ir import TextureBinding
@@ -151,10 +150,11 @@ def transient_clk(m, run, vec) -> int:
 # --- published-row draws -------------------------------------------------------------------------
 
 @pytest.fixture(scope="module")
-def row_draws():
+def row_draws(main_row_draws):
     """Every shaded draw the covered published rows cost, with its machine (captured while the
-    rows are predicted at the vector level)."""
-    return reproduce.row_draws("vector")
+    rows are predicted at the vector level, the main one: the session's ``main_row_draws``)."""
+    assert MAIN_LEVEL == "vector"
+    return main_row_draws
 
 
 @pytest.mark.slow

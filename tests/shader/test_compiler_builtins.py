@@ -17,7 +17,6 @@ from gpusim.machines import load_machine
 from gpusim.shader.compiler import run as compiled
 from gpusim.technique.params import make_params
 from gpusim.units.coverage import Coverage
-from gpusim.validation import reproduce
 
 from engines import differences, same
 
@@ -46,9 +45,9 @@ class _Draws:
 
 
 @pytest.fixture(scope="module")
-def shaded():
+def shaded(main_row_draws):
     got = _Draws()
-    _, draws = reproduce.row_draws("vector")
+    _, draws = main_row_draws
     for machine, run in draws:
         got.on_draw(machine, run, None)
     for name in EXAMPLES:
