@@ -15,6 +15,8 @@ from gpusim.draws import interpolants as interpolation
 from gpusim.draws.draw import run_draw
 from gpusim.machines import load_machine
 from gpusim.shader.compiler import run as compiled
+from gpusim.shader.compiler.codegen import kernel_source
+from gpusim.shader.compiler.record import Unsupported, record_program
 from gpusim.technique.params import make_params
 from gpusim.units.coverage import Coverage
 
@@ -35,12 +37,20 @@ def left_to_the_interpreter(draw) -> bool:
 
 
 class _Draws:
+    """Each distinct kernel a draw of the rows or examples runs, with one draw of it per size: a
+    draw's name and size do not say its kernel (a parameter can change its shader's structure)."""
+
     def __init__(self):
         self.seen: dict[tuple, tuple] = {}
 
     def on_draw(self, machine, run, cost) -> None:
         d = run.draw
-        key = (d.name, bool(run.alu_fp16), d.coverage.width, d.coverage.height)
+        fp16 = bool(run.alu_fp16)
+        try:
+            source = kernel_source(record_program(d.name, d.shader, d.textures, **d.params), fp16)[0]
+        except Unsupported:
+            source = None
+        key = (d.name, fp16, d.coverage.width, d.coverage.height, source)
         self.seen.setdefault(key, (machine, run))
 
 
@@ -81,7 +91,7 @@ def _compiled_engine(monkeypatch):
 def test_every_builtin_shader_compiles_bit_for_bit(shaded):
     assert len(shaded) >= 40
     bad = {}
-    for (name, fp16, w, h), (machine, run) in shaded.items():
+    for (name, fp16, w, h, _), (machine, run) in shaded.items():
         d = run.draw
         diff = differences(d, alu_fp16=fp16)
         if not d.interpolants and not d.fragment_interpolants:
@@ -98,7 +108,7 @@ def test_every_builtin_shader_compiles_bit_for_bit(shaded):
 def test_run_draw_is_the_same_with_either_engine_under_partial_coverage(shaded, monkeypatch):
     whole = [(k, v) for k, v in shaded.items() if v[1].draw.viewport is None]
     assert len(whole) >= 20
-    for (name, fp16, w, h), (machine, run) in whole[::3]:
+    for (name, fp16, w, h, _), (machine, run) in whole[::3]:
         d = run.draw
         rng = np.random.default_rng(len(name))
         mask = rng.random((h, w)) < 0.6
