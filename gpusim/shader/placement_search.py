@@ -5,10 +5,12 @@ would use more registers than the program's register space says. The search trie
 registers, halves and lanes in turn, in issue order, up to ``NODE_BUDGET`` steps; None when it
 finds none in that many (the caller keeps its greedy placement), or at once when the values live
 together at some issue need more register slots than ``target`` registers have (``peak_slots``):
-then no placement exists, and the search would only spend its budget finding none.
+then no placement exists, and the search would only spend its budget finding none. An answer is
+remembered (``KEPT_SEARCHES``): the same values search once however many draws schedule them.
 """
 from __future__ import annotations
 
+import copy
 from itertools import combinations
 
 SLOTS = 8
@@ -17,6 +19,11 @@ NODE_BUDGET = 20000
 MAX_VALUES = 256
 """Values at most for a search (its depth is one level per value): a longer shader, an unrolled
 loop of hundreds, keeps its greedy placement."""
+KEPT_SEARCHES = 4096
+"""Searches remembered (``search`` is a function of its arguments): one shader scheduled for many
+draws (a tile's light batches, a sweep's points) searches once; past this many, forgotten."""
+
+_DONE: dict = {}
 
 
 class _GiveUp(Exception):
@@ -29,6 +36,17 @@ def search(items: list[tuple], target: int, fp16_slots: int) -> dict | None:
     or None."""
     if len(items) > MAX_VALUES or peak_slots(items, fp16_slots) > SLOTS * target:
         return None
+    key = (tuple((a, b, vid, tuple(kept), half, None if pins is None else tuple(sorted(pins.items())))
+                 for a, b, vid, kept, half, pins in items), target, fp16_slots, NODE_BUDGET)
+    if key not in _DONE:
+        if len(_DONE) >= KEPT_SEARCHES:
+            _DONE.clear()
+        _DONE[key] = _search(items, target, fp16_slots)
+    return copy.deepcopy(_DONE[key])
+
+
+def _search(items: list[tuple], target: int, fp16_slots: int) -> dict | None:
+    """``search`` itself: the depth-first search, up to ``NODE_BUDGET`` steps."""
     regs: list[list[int | None]] = []  # per register: the end of the value in each slot
     choice: dict = {}
     steps = [0]

@@ -92,3 +92,16 @@ def test_the_slot_bound_refuses_only_placements_the_search_cannot_find(monkeypat
     monkeypatch.setattr(ps, "NODE_BUDGET", 10 ** 9)
     for items, target, fp16 in cases:
         assert ps.search(items, target, fp16) is None, items
+
+
+def test_a_search_asked_again_gives_the_same_placement_as_a_copy():
+    """``search`` remembers its answers (one shader searched for many draws): the second answer
+    equals the first, and changing one leaves the other as it was."""
+    from gpusim.shader import placement_search as ps
+
+    items = [(i, i + 2, i, [0, 1], False, {0: (i % 2) * 2}) for i in range(6)]
+    first = ps.search(items, 2, 1)
+    again = ps.search(items, 2, 1)
+    assert first is not None and first == again and first is not again
+    first[0][3]["x"] = "mutated"
+    assert ps.search(items, 2, 1) == again
