@@ -82,10 +82,10 @@ def _search(items: list[tuple], target: int, fp16_slots: int) -> dict | None:
         return None
 
 
-def _slots(kept: list[int], half: bool, fp16_slots: int) -> int:
-    """Register slots a value takes: one per component in a half of a register (an fp16 value
-    where a register holds two), else two."""
-    return len(kept) if half and fp16_slots == 1 else 2 * len(kept)
+def _in_a_half(half: bool, fp16_slots: int) -> bool:
+    """Whether a value takes one half of a register (an fp16 value where a register holds two:
+    a slot per component), else both halves (two slots per component)."""
+    return half and fp16_slots == 1
 
 
 def peak_slots(items: list[tuple], fp16_slots: int) -> int:
@@ -96,7 +96,7 @@ def peak_slots(items: list[tuple], fp16_slots: int) -> int:
     peak = 0
     for start, end, _, kept, half, _ in items:
         live = [(e, n) for e, n in live if e > start]
-        live.append((end, _slots(kept, half, fp16_slots)))
+        live.append((end, len(kept) * (1 if _in_a_half(half, fp16_slots) else 2)))
         peak = max(peak, sum(n for _, n in live))
     return peak
 
@@ -109,7 +109,7 @@ def _options(slots: list, start: int, kept: list[int], half: bool, pins: dict | 
              fp16_slots: int):
     """(slots taken, file, {component: lane}) for each way the value fits in the register."""
     busy = _busy(slots, start)
-    halves = (0, 1) if half and fp16_slots == 1 else (None,)
+    halves = (0, 1) if _in_a_half(half, fp16_slots) else (None,)
     pins = pins or {}
     rest = [c for c in kept if c not in pins]
     for h in halves:

@@ -194,5 +194,10 @@ def report_data(levels: list[str]) -> ReportData:
     time (``ReportData.frames_of``)."""
     if MAIN_LEVEL not in levels:
         levels = [lv for lv in LEVELS if lv in levels or lv == MAIN_LEVEL]
-    by_level = timed_levels(levels)
+    return records_of(timed_levels(levels))
+
+
+def records_of(by_level: dict[str, LevelRun]) -> ReportData:
+    """The report's records of rows already costed (``by_level``, the main level among them),
+    with the rows not set up and no frame taken yet."""
     return ReportData(by_level, not_set_up_rows(MAIN_LEVEL), {}, {})

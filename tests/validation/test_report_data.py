@@ -11,9 +11,9 @@ from gpusim.technique import protocol
 from gpusim.technique.params import make_params
 from gpusim.views.plots import rows_vs_published
 from gpusim.validation.report import rows_table
-from gpusim.validation.report_data import ReportData, run_key
+from gpusim.validation.report_data import ReportData, records_of, run_key
 from gpusim.records.rows import LevelRun
-from gpusim.validation.reproduce import all_rows, not_set_up_rows
+from gpusim.validation.reproduce import all_rows
 from gpusim.records.rows import NOT_SET_UP, RowResult
 from gpusim.technique.registry import all_techniques
 from passes.ssao_blur import technique as ssao_blur
@@ -82,10 +82,9 @@ def test_the_plot_leaves_out_rows_without_a_prediction(data, tmp_path):
 @pytest.mark.slow
 def test_each_rows_frame_is_the_run_behind_its_prediction(main_row_draws):
     """Each technique's frames, taken for its section, are the runs behind its rows'
-    predictions (the session's, as ``report_data`` makes them: ``predict_rows`` at the main
-    level); they are dropped after it."""
-    data = ReportData({MAIN_LEVEL: LevelRun(MAIN_LEVEL, main_row_draws[0], 0.0)},
-                      not_set_up_rows(MAIN_LEVEL), {}, {})
+    predictions (the session's ``predict_rows`` at the main level, as ``report_data`` costs
+    them); they are dropped after it."""
+    data = records_of({MAIN_LEVEL: LevelRun(MAIN_LEVEL, main_row_draws[0], 0.0)})
     assert list(data.levels) == [MAIN_LEVEL] and data.frames == {}
     for tech in all_techniques().values():
         with data.frames_of(tech):
