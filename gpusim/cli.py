@@ -97,7 +97,6 @@ def _cmd_reproduce(args) -> int:
 def _reproduce_levels(args) -> int:
     """``--levels``: every chosen level costed and timed in one run: a table (or with ``--json`` a
     list of per-level objects), and with ``--out`` the report with those levels."""
-    from gpusim.validation.report import levels_table, write_report  # heavy
     from gpusim.validation.reproduce import parse_levels, timed_levels  # heavy
 
     if args.level is not None:
@@ -105,6 +104,8 @@ def _reproduce_levels(args) -> int:
     levels = parse_levels(args.levels)
     out_dir = _prepare_out(args.out) if args.out is not None else None
     if out_dir is not None:
+        from gpusim.validation.report import write_report  # heavy: pandas, matplotlib
+
         by_level = write_report(out_dir, progress=not args.json, levels=levels)
         out_dir = _commit_out(out_dir)
     else:
@@ -114,6 +115,8 @@ def _reproduce_levels(args) -> int:
     if args.json:
         print(json.dumps([r.to_json() for r in runs], indent=1))
         return 0
+    from gpusim.views.text import levels_table
+
     print("\n".join(levels_table(runs)))
     if out_dir is not None:
         print(f"wrote {out_dir / 'reproduction.md'}, {out_dir / 'work_precision.png'}, "

@@ -44,7 +44,7 @@ from gpusim.validation.reproduce import all_rows, row_groups, run_row
 from gpusim.validation.row_kinds import row_kind
 from gpusim.views.html.reproduce import write_reproduction_page
 from gpusim.views.plots import pyplot, rows_vs_published
-from gpusim.views.text import _fmt_pub
+from gpusim.views.text import _fmt_pub, levels_table
 
 MICRO_PREFIX = "micro."
 """The ids of the table ``micro``: the console's microbenchmarks."""
@@ -156,16 +156,6 @@ def withheld_section(rows: list[RowResult], breakdowns: dict[str, str]) -> list[
         if r.withheld:
             md.append(f"| `{r.id}` | {r.predicted:.4f} | {breakdowns[r.id]} |")
     return md + [""]
-
-
-def levels_table(runs: list[LevelRun]) -> list[str]:
-    """The error-against-run-time table (markdown lines): one row per fidelity level."""
-    md = ["| level | published rows | median abs error | max abs error | run time end to end (s) |",
-          "|---|---|---|---|---|"]
-    for r in runs:
-        md.append(f"| `{r.level}` | {len(r.errors)} | {r.median_abs_error_pct:.1f}% | "
-                  f"{r.max_abs_error_pct:.1f}% | {r.run_s:.3f} |")
-    return md
 
 
 def work_precision_plot(runs: list[LevelRun], path: Path) -> None:

@@ -14,7 +14,7 @@ from gpusim.io.atomic import write_text
 from gpusim.records.frame import FrameResult
 from gpusim.views.frame_trace import write_frame_trace
 from gpusim.views.png import write_png  # the one array-image writer (the reports import it from here)
-from gpusim.records.rows import NOT_SET_UP, RowResult
+from gpusim.records.rows import NOT_SET_UP, LevelRun, RowResult
 from gpusim.views.timeline import write_chrome_trace, write_timeline_png
 
 
@@ -107,3 +107,13 @@ def small_image(img: np.ndarray, edge: int = 640) -> np.ndarray:
     """A nearest-neighbour reduction for the report's pictures (keeps the repository small)."""
     step = max(1, int(np.ceil(img.shape[1] / edge)))
     return img[::step, ::step]
+
+
+def levels_table(runs: list[LevelRun]) -> list[str]:
+    """The error-against-run-time table (markdown lines): one row per fidelity level."""
+    md = ["| level | published rows | median abs error | max abs error | run time end to end (s) |",
+          "|---|---|---|---|---|"]
+    for r in runs:
+        md.append(f"| `{r.level}` | {len(r.errors)} | {r.median_abs_error_pct:.1f}% | "
+                  f"{r.max_abs_error_pct:.1f}% | {r.run_s:.3f} |")
+    return md
