@@ -21,6 +21,7 @@ from gpusim.shader import ir, mips
 from gpusim.shader.formats import Format
 from gpusim.shader.compiler import run as compiled
 from gpusim.shader.lang import eval_shader, trace_shader
+from gpusim.units import same_content
 from gpusim.units.coverage import Coverage
 
 
@@ -383,7 +384,9 @@ def run_draw(draw: Draw, trace: ir.Trace | None = None, programs: dict | None = 
             stored = write(draw, i, rt, output, written)
             if stored is not None:
                 outs[i] = stored
-    run = DrawRun(draw, trace, outs, sh.fetch_coords, programs={} if programs is None else programs,
+    flat = same_content.shared([a for uv in sh.fetch_coords for a in uv])
+    coords = list(zip(flat[0::2], flat[1::2]))
+    run = DrawRun(draw, trace, outs, coords, programs={} if programs is None else programs,
                   exports_depth=render_state.ODEPTH in sh.outputs,
                   a0_indices=sh.a0_indices, fetch_entry_ops=executed, branch_masks=sh.branch_masks,
                   alu_fp16=fp16_held, early_z=early_held,

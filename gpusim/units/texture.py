@@ -20,7 +20,7 @@ from numba import njit
 from gpusim.shader import mips
 from gpusim.shader.formats import Format
 from gpusim.shader.ir import TextureBinding
-from gpusim.units import line_memo
+from gpusim.units import line_memo, same_content
 from gpusim.units.coverage import VECTOR_EDGE_PX, Coverage
 
 
@@ -292,7 +292,7 @@ def lines_per_tile(u: np.ndarray, v: np.ndarray, tex: TextureBinding, filt: str,
     u, v = _float_coords(u), _float_coords(v)
     args = (VECTOR_EDGE_PX, filt in ("bilinear", "trilinear"), tex.width, tex.height,
             tex.format.bytes_per_texel, tile, line_bytes, tile_px)
-    key = (line_memo.digest(u), line_memo.digest(v), line_memo.digest(live), args)
+    key = (same_content.digest(u), same_content.digest(v), same_content.digest(live), args)
     counted = line_memo.recall(key)
     if counted is None:
         counted = line_memo.keep(key, _tile_lines_kernel(u, v, live, *args))

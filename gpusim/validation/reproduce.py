@@ -81,20 +81,24 @@ def predict_rows(level: str = MAIN_LEVEL, machines: dict[str, Machine] | None = 
     """Every covered row (or those of ``ids``) predicted at ``level``, in the published order;
     ``listener`` is told every draw and resolve costed on the way. The rows are run in groups
     (``row_groups``), so that with ``keep_evaluations=False`` what the technique keeps
-    (``technique.forget``) is dropped after each group."""
+    (``technique.forget``) is dropped after each group, and after its last group all it keeps
+    (``forget_everything``: its scenes and G-buffers too)."""
     check_level(level)
     machines = dict(machines or {})
     published = load_published()
     wanted = [(tech, row, rid) for rid, (tech, row) in all_rows().items() if ids is None or rid in ids]
     order = {rid: k for k, (_, _, rid) in enumerate(wanted)}
     out = []
-    for items in row_groups(wanted):
+    groups = row_groups(wanted)
+    for g, items in enumerate(groups):
         for k, (tech, row, rid) in enumerate(items):
             last = k == len(items) - 1 and not keep_evaluations
             between = (lambda t=tech: forget(t)) if last else None
             out.append(_predict(rid, tech, row, machines, level, listener, published, between))
         if not keep_evaluations:
-            forget(items[0][0])
+            tech = items[0][0]
+            done = g == len(groups) - 1 or groups[g + 1][0][0] is not tech
+            (forget_everything if done else forget)(tech)
     return sorted(out, key=lambda r: order[r.id])
 
 

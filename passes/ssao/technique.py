@@ -364,7 +364,7 @@ def frame_graph(p: Params, machine: Machine) -> tuple[FrameGraph, dict]:
     else:
         graph.output(why_none="AO is off: no AO work at all")
     images = dict(images)
-    if evaluation.pixels():  # (no picture at a level that evaluates no pixel)
+    if evaluation.pictures():  # (none where no picture is read, or no pixel evaluated)
         images["composite"] = np.where(mask[..., None], images["composite_full"],
                                        get_format("A8R8G8B8").round_trip(gb.albedo))
     return graph, images

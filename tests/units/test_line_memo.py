@@ -4,22 +4,22 @@ import numpy as np
 
 from gpusim.shader.formats import get_format
 from gpusim.shader.ir import TextureBinding
-from gpusim.units import line_memo, texture
+from gpusim.units import line_memo, same_content, texture
 from gpusim.units.coverage import Coverage
 
 
 def test_digest_is_of_content_shape_and_type():
     rng = np.random.default_rng(3)
     a = rng.random((37, 53), dtype=np.float32)
-    assert line_memo.digest(a) == line_memo.digest(a.copy())
-    assert line_memo.digest(a) == line_memo.digest(np.asfortranarray(a))  # the values, not the layout
+    assert same_content.digest(a) == same_content.digest(a.copy())
+    assert same_content.digest(a) == same_content.digest(np.asfortranarray(a))  # the values, not the layout
     b = a.copy()
     b.view(np.uint32)[11, 7] ^= 1  # one bit
-    assert line_memo.digest(a) != line_memo.digest(b)
-    assert line_memo.digest(a) != line_memo.digest(a.reshape(53, 37))
-    assert line_memo.digest(a) != line_memo.digest(a.view(np.int32))
+    assert same_content.digest(a) != same_content.digest(b)
+    assert same_content.digest(a) != same_content.digest(a.reshape(53, 37))
+    assert same_content.digest(a) != same_content.digest(a.view(np.int32))
     odd = np.ones(7, np.bool_)  # a length that is no multiple of 4 bytes
-    assert line_memo.digest(odd) != line_memo.digest(np.ones(8, np.bool_))
+    assert same_content.digest(odd) != same_content.digest(np.ones(8, np.bool_))
 
 
 def test_equal_coordinates_are_counted_once_and_the_same():
