@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from gpusim.shader.jit import njit
 
 from gpusim.scene.tessellate import Triangles
 

@@ -36,7 +36,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from gpusim.shader.jit import njit
 
 from gpusim.scene.format import Camera, Scene, load_scene
 from gpusim.scene.gbuffer import D24_MAX, GBuffer

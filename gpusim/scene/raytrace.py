@@ -34,7 +34,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit, prange
+from gpusim.shader.jit import njit, prange
 
 from gpusim.errors import GpusimError
 from gpusim.scene.format import Camera, Scene

@@ -26,7 +26,7 @@ import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
-from numba import njit
+from gpusim.shader.jit import njit
 
 from gpusim.scene.format import Camera, load_scene
 from gpusim.scene.gbuffer import D24_MAX

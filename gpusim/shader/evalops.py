@@ -10,7 +10,7 @@ numpy's on every non-NaN value (tests/shader/test_evalops.py).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from gpusim.shader.jit import njit
 
 ADD, MUL, MAD = 0, 1, 2
 

@@ -4,7 +4,7 @@ fp16 registers (``compiler.scalar_ops.to_half``) and the fp16 storage round trip
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from gpusim.shader.jit import njit
 
 
 @njit(cache=True, error_model="numpy")

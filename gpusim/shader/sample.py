@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from gpusim.shader.jit import njit
 
 BILINEAR_WEIGHT_BITS = 8
 

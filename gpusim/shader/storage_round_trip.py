@@ -8,7 +8,7 @@ clamp, the conversion, the conversion back): the round trip of every target a dr
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from gpusim.shader.jit import njit
 
 from gpusim.shader.half_bits import half_bits
 

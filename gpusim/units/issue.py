@@ -31,7 +31,7 @@ import math
 import numpy as np
 
 from gpusim.errors import GpusimError
-from numba import njit
+from gpusim.shader.jit import njit
 
 TICKS_PER_CLK = 960  # [D] fixed-point unit: a multiple of 4, 6, 16 and 96 (lines/clk, eff 0.768)
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 import weakref
 
 import numpy as np
-from numba import njit
+from gpusim.shader.jit import njit
 
 _BY_CONTENT: weakref.WeakValueDictionary = weakref.WeakValueDictionary()
 _DIGESTS: dict[int, tuple[weakref.ref, tuple]] = {}

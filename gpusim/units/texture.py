@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from gpusim.shader.jit import njit
 
 from gpusim.shader import mips
 from gpusim.shader.formats import Format

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from gpusim.shader.jit import njit
 
 from gpusim.units.coverage import VECTOR_EDGE_PX, Coverage
 

@@ -44,7 +44,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit, prange
+from gpusim.shader.jit import njit, prange
 
 from gpusim.errors import GpusimError
 from gpusim.scene.format import Camera, Scene

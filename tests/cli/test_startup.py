@@ -33,3 +33,15 @@ def test_no_heavy_import_before_the_answer(argv):
                           capture_output=True, text=True, env=env, cwd=ROOT, timeout=60)
     loaded = [ln for ln in done.stderr.splitlines() if ln.startswith("LOADED")]
     assert loaded == ["LOADED"], done.stderr
+
+
+@pytest.mark.parametrize("level", ["roofline", "analytic"])
+def test_a_traced_level_loads_no_numba_or_pandas(level):
+    """A level that evaluates no pixel calls no kernel, so numba is never imported
+    (``gpusim.shader.jit``), and its rows need no DataFrame."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    argv = ["run", "ssao_blur", "--machine", "x360", "--level", level, "--json"]
+    done = subprocess.run([sys.executable, "-c", PROBE.format(heavy=("numba", "pandas")), *argv],
+                          capture_output=True, text=True, env=env, cwd=ROOT, timeout=120)
+    loaded = [ln for ln in done.stderr.splitlines() if ln.startswith("LOADED")]
+    assert loaded == ["LOADED"], done.stderr

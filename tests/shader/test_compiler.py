@@ -7,13 +7,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from numba import njit
 
 from gpusim.shader import alu
 from gpusim.shader.compiler import run as compiled
 from gpusim.shader.compiler import scalar_ops as so
 from gpusim.shader.formats import FORMATS
 from gpusim.shader.ir import TextureBinding
+from gpusim.shader.jit import njit
 from gpusim.shader.lang import eval_shader, trace_shader
 
 from engines import same

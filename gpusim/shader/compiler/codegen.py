@@ -32,7 +32,7 @@ _COMPARE = {"slt": "<", "sle": "<=", "sgt": ">", "sge": ">=", "seq": "==", "sne"
 _UNARY = {"frc": "f_frc", "rcp": "f_rcp", "rsq": "f_rsq", "log": "f_log", "exp": "f_exp",
           "sat": "f_sat", "abs": "abs"}
 _HEADER = """import numpy as np
-from numba import njit
+from gpusim.shader.jit import njit
 from gpusim.shader.compiler.scalar_ops import (ONE, ZERO, a0_index, clamp_register, f_exp,
     f_frc, f_log, f_max, f_min, f_mova, f_rcp, f_rsq, f_sat, to_half)
 from gpusim.shader.sample import pcf_texel

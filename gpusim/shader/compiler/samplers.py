@@ -7,7 +7,7 @@ Only scalars and the texels pass in and out: a call costs no reference counting.
 (a fetch outside any shader loop is made a row at a time: ``chunks``)."""
 from __future__ import annotations
 
-from numba import njit
+from gpusim.shader.jit import njit
 
 from gpusim.shader.sample import fetch_texel
 

@@ -11,7 +11,7 @@ infinity, as the array op does, never an exception.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from gpusim.shader.jit import njit
 
 from gpusim.shader.half_bits import half_bits
 
