@@ -151,10 +151,13 @@ def _aliased_pass(words: np.ndarray) -> EvaluatedPass:
 def evaluate(p: Params):
     """(images, the restore pass, the restored k_24_8 words or None for oDepth's depth only).
     Traced only (``gpusim.draws.evaluation``: a level that reads no pixel) the scene is not
-    rendered: the restore reads zero words of its size, which it does not evaluate."""
+    rendered: the restore reads zero words of its size, which it does not evaluate, and there
+    are no images or words."""
     check(p)
-    words = source_words(p.scene, p.width, p.height) if evaluation.pixels() else \
-        np.zeros((p.height, p.width), np.uint32)
+    if not evaluation.pixels():
+        words = np.zeros((p.height, p.width), np.uint32)
+        return {}, (_odepth_pass if p.method == "odepth" else _aliased_pass)(words), None
+    words = source_words(p.scene, p.width, p.height)
     src_depth = ((words >> 8).astype(np.float64) / D24_MAX).astype(np.float32)
     if p.method == "odepth":
         ep = _odepth_pass(words)
