@@ -542,7 +542,7 @@ def _tests(draw: Draw, outputs: dict[int, np.ndarray], alpha: bool = True):
     elif draw.fragment_depth is not None:
         incoming = render_state.d24(draw.fragment_depth)
     elif draw.quad_depth is not None:
-        incoming = render_state.d24(np.full(shape, draw.quad_depth, np.float32))
+        incoming = np.full(shape, render_state.d24(np.float32(draw.quad_depth)), np.float32)
     else:
         incoming = None
     try:

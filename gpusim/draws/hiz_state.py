@@ -102,8 +102,8 @@ class HiZ:
     def cleared(width: int, height: int, tile: tuple[int, int], direction: str,
                 depth: float = 1.0) -> "HiZ":
         """The coarse depth after a depth clear to ``depth`` (rounded to D24)."""
-        return HiZ.from_depth(render_state.d24(np.full((height, width), depth, np.float32)),
-                              tile, direction)
+        d = np.full((height, width), render_state.d24(np.float32(depth)), np.float32)  # one rounding
+        return HiZ.from_depth(d, tile, direction)
 
     @property
     def shape(self) -> tuple[int, int]:

@@ -81,18 +81,21 @@ def reference(surface: np.ndarray) -> np.ndarray:
 
 @evaluation.cache(maxsize=8)
 def evaluate(p: Params):
-    """(images, the downsample pass)."""
+    """(images, the downsample pass). Traced only (a level that reads no pixel) the samples
+    are zero and unmade, and there are no images."""
     check(p)
-    surface = samples_surface(p.width, p.height, p.seed)
     sw = SAMPLES * p.width
+    if evaluation.pixels():
+        texels = ARGB8.dequantize(samples_surface(p.width, p.height, p.seed))
+    else:
+        texels = np.zeros((p.height, sw, 4), np.float32)
     draw = Draw("downsample_2x", shaders.average_2x, {},
-                {"samples": TextureBinding("samples", ARGB8, sw, p.height)},
-                {"samples": ARGB8.dequantize(surface)},
+                {"samples": TextureBinding("samples", ARGB8, sw, p.height)}, {"samples": texels},
                 [RenderTarget("resolved", ARGB8, p.width, p.height)], Coverage(p.width, p.height))
     ep = EvaluatedPass("downsample_2x", run_draw(draw))
-    out = ep.run.outputs[0]
-    images = {"samples": ARGB8.dequantize(surface)[..., :3], "resolved": out[..., :3]}
-    return images, ep
+    if not evaluation.pictures():
+        return {}, ep
+    return {"samples": texels[..., :3], "resolved": ep.run.outputs[0][..., :3]}, ep
 
 
 def frame_graph(p: Params, machine: Machine | None = None) -> tuple[FrameGraph, dict]:
