@@ -328,9 +328,9 @@ def forget(tech: ModuleType) -> None:
 def forget_everything(tech: ModuleType) -> None:
     """``forget``, and every cache at the top level of every loaded module of the technique's
     package besides (``cache_clear``: its scenes' G-buffers and colour frames, which
-    ``forget_evaluations`` keeps for other parameter sets): what a caller timing a run from
-    scratch (``gpusim.validation.reproduce.timed_levels``, one fidelity level after another)
-    clears first, so no run reuses what an earlier one computed."""
+    ``forget_evaluations`` keeps for other parameter sets): what a caller done with a technique
+    (``gpusim.validation.reproduce.predict_rows`` after its last group of rows) or timing a run
+    from scratch clears, so no later run holds or reuses it."""
     protocol.forget_evaluations(tech)
     package = tech.__name__.rpartition(".")[0] or tech.__name__
     for mod_name, mod in list(sys.modules.items()):

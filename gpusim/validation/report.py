@@ -334,9 +334,9 @@ def _levels_part(data: ReportData, out: Path) -> list[str]:
           f"`{MAIN_LEVEL}`.", ""]
     md += ["## Error against run time, per fidelity level", ""] + levels_table(runs)
     md += ["", "Run times are each level's over every row end to end, measured in this run "
-           "(as `gpusim reproduce --levels all` measures them): each level from scratch, every "
-           "technique's evaluations, scenes and G-buffers forgotten before it, its rows' evaluation "
-           "included. `roofline` and `analytic` trace the shaders and evaluate no pixel (what they "
+           "(as `gpusim reproduce --levels all` measures them): each level in a process of its "
+           "own, from its start (imports and the kernels it loads included) to its last row, its "
+           "rows' evaluation included. `roofline` and `analytic` trace the shaders and evaluate no pixel (what they "
            "assume instead is in the README's level table); `vector` and `cycle` evaluate every "
            "draw. The `cycle` level simulates issue event by event "
            "(gpusim/units/issue.py): Xenos vectors on the SIMDs and the shared texture unit with "

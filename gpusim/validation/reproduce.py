@@ -5,7 +5,12 @@
 """
 from __future__ import annotations
 
+import json
+import os
+import subprocess
+import sys
 import time
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 from gpusim.cost.costing import evaluation_for
@@ -143,26 +148,41 @@ def parse_levels(text: str) -> list[str]:
 def timed_levels(levels: list[str]) -> dict[str, LevelRun]:
     """Each level's rows and the wall time it took end to end, evaluation included.
 
-    The levels run one after the other, each from scratch: before a level starts, every
-    technique forgets all it keeps (``registry.forget_everything``: its evaluations, scenes and
-    G-buffers), so a level's time holds the evaluation its rows need (none of the pixels at a
-    level that reads none: ``costing.evaluation_for``) as well as its cost model, and no level
-    reuses what another computed. Within a level the rows run in groups (``row_groups``), each
-    group's evaluations dropped after it (``predict_rows(keep_evaluations=False)``), so the
-    memory held is one group's.
+    Each level runs in a process of its own (``gpusim.validation.level_run``), one after the
+    other, timed from its start to its last row: what ``gpusim reproduce --level LEVEL --json``
+    costs a user, start-up, imports and the kernels it loads included. So no level reuses what
+    another computed or loaded (evaluations, scenes, line counts, compiled kernels: in one
+    process the level after ``vector`` would find them all there), a level that reads no pixel
+    pays for none (``costing.evaluation_for``), and each level's memory goes with its process.
     """
-    techniques = {tech.NAME: tech for tech, _ in all_rows().values()}
+    for lv in levels:
+        check_level(lv)
     rows: dict[str, list[RowResult]] = {}
     run_s: dict[str, float] = {}
     for lv in levels:
-        for tech in techniques.values():
-            forget_everything(tech)
         t0 = time.perf_counter()
-        rows[lv] = predict_rows(lv, keep_evaluations=False)
+        rows[lv] = _rows_in_own_process(lv)
         run_s[lv] = time.perf_counter() - t0
-    for tech in techniques.values():
-        forget_everything(tech)
     return {lv: LevelRun(lv, rows[lv], run_s[lv]) for lv in levels}
+
+
+def _rows_in_own_process(level: str) -> list[RowResult]:
+    """``predict_rows(level)`` run by ``python -m gpusim.validation.level_run`` on this
+    interpreter and this checkout, its rows read back; a run that fails is one line."""
+    root = str(Path(__file__).resolve().parents[2])  # the checkout: gpusim and passes
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        p for p in (root, os.environ.get("PYTHONPATH", "")) if p)}
+    done = subprocess.run([sys.executable, "-m", "gpusim.validation.level_run", level],
+                          capture_output=True, text=True, env=env)
+    if done.returncode != 0:
+        lines = [ln for ln in done.stderr.splitlines() if ln.strip()] or [f"status {done.returncode}"]
+        raise GpusimError(f"the {level} level's run failed: {lines[-1].removeprefix('gpusim: ')}")
+    out = []
+    for d in json.loads(done.stdout):
+        if isinstance(d["published"], list):
+            d["published"] = tuple(d["published"])
+        out.append(RowResult(**d))
+    return out
 
 
 def rows_frame(rows: list[RowResult]) -> pd.DataFrame:

@@ -155,3 +155,17 @@ def test_evaluation_for_follows_the_level_and_the_cache_keeps_the_kinds_apart():
 def test_an_unknown_level_is_one_clear_error():
     with pytest.raises(GpusimError, match="unknown fidelity level"):
         evaluation_for("spreadsheet")
+
+
+def test_each_timed_level_runs_in_its_own_process_with_the_same_rows():
+    """``timed_levels`` predicts a level in a process of its own (nothing loaded or computed by
+    another level is reused) and reads back exactly the rows ``predict_rows`` gives here."""
+    got = reproduce.timed_levels(["analytic"])["analytic"]
+    here = {r.id: r for r in reproduce.predict_rows("analytic", keep_evaluations=False)}
+    assert got.run_s > 0 and {r.id: r for r in got.rows} == here
+
+
+def test_a_level_run_that_fails_is_one_line():
+    with pytest.raises(GpusimError, match=r"^the exact level's run failed: .*exact") as info:
+        reproduce._rows_in_own_process("exact")
+    assert "\n" not in str(info.value)
