@@ -10,7 +10,9 @@ names hold becomes its numba dispatcher, in the module (or cell) itself, so what
 compiles sees dispatchers only (``prange`` becomes numba's the same way; a module's kernel read
 as ``mod.fn`` becomes its dispatcher in the module). A ``Kernel``'s ``py_func`` is the function
 and its dispatcher's attributes (``signatures``, ``overloads``, ...) are the dispatcher's; no
-other look-up compiles it.
+other look-up compiles it. Code compiled by ``numba.njit`` itself cannot type a ``Kernel``: a
+function of one's own that calls gpusim's kernels is decorated with this ``njit`` (or calls
+``kernel.dispatcher()``).
 """
 from __future__ import annotations
 
