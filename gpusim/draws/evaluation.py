@@ -54,11 +54,24 @@ def pictures() -> bool:
     return _PICTURES.get() and pixels()
 
 
-def without_pictures() -> contextlib.AbstractContextManager:
-    """Run the block with no pictures made: what reads only the numbers (``gpusim reproduce``
-    without ``--out``, a sweep's points) does not pay for tone mapping, heatmaps and float64
-    reference images (2.7 s of a reproduction)."""
-    return holding(_PICTURES, False)
+_LISTINGS: ContextVar[bool] = ContextVar("gpusim_make_listings", default=True)
+
+
+def listings() -> bool:
+    """Whether a frame now writes its scheduled shader listings (``FrameResult.listings``),
+    at every level, unless the caller reads none (``without_pictures``)."""
+    return _LISTINGS.get()
+
+
+@contextlib.contextmanager
+def without_pictures() -> Iterator[None]:
+    """Run the block with no pictures or listings made: what reads only the numbers (``gpusim
+    reproduce`` without ``--out``, a sweep's points) does not pay for tone mapping, heatmaps and
+    float64 reference images (2.7 s of a reproduction), nor for scheduling programs only a
+    listing reads (a traced level schedules none otherwise: 0.46 s of a roofline
+    reproduction)."""
+    with holding(_PICTURES, False), holding(_LISTINGS, False):
+        yield
 
 
 _WATCHERS: ContextVar[tuple[Callable, ...]] = ContextVar("gpusim_evaluation_watchers", default=())

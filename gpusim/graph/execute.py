@@ -14,6 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from gpusim.cost import batches, costing as cost, pipeline
+from gpusim.draws import evaluation
 from gpusim.graph import query
 from gpusim.graph.frame_graph import GPU, UNNEEDED, Derived, FrameGraph, Node, Skip
 from gpusim.graph.frame_timeline import frame_timelines
@@ -116,8 +117,9 @@ def execute(graph: FrameGraph, machine: Machine, level: str, listener=None) -> E
             passes = node_passes(machine, node, derived.resolves.get(node.name, ()), level, listener)
             passes = _with_report(machine, graph, node, passes, level)
             by_node[node.name] = passes
-            for name, run in node.listing_runs.items():
-                listings[name] = cost.program(run, machine).listing()
+            if evaluation.listings():
+                for name, run in node.listing_runs.items():
+                    listings[name] = cost.program(run, machine).listing()
             if node.reject is not None and node.evaluated is not None:
                 whole = _draw_pass(machine, node, level, listener, rejected=False)
                 shaded = sum(p.total_clk for p in passes) - sum(

@@ -30,7 +30,7 @@ def test_watchers_hear_evaluated_draws_only_inside_their_block():
     assert np.array_equal(a.outputs[0], run_draw(_draw()).outputs[0])
 
 
-def test_without_pictures_a_run_makes_none_and_costs_the_same():
+def test_without_pictures_a_run_makes_no_picture_or_listing_and_costs_the_same():
     from gpusim.machines import load_machine
     from gpusim.technique.params import make_params
     from passes.tiled_deferred import technique as td
@@ -39,9 +39,25 @@ def test_without_pictures_a_run_makes_none_and_costs_the_same():
     x360 = load_machine("x360")
     with_pictures = td.run(p, x360, "vector")
     with evaluation.without_pictures():
-        assert not evaluation.pictures() and evaluation.pixels()
+        assert not evaluation.pictures() and not evaluation.listings() and evaluation.pixels()
         bare = td.run(p, x360, "vector")
-    assert evaluation.pictures()
+    assert evaluation.pictures() and evaluation.listings()
     assert {"light_count", "classification"} <= set(with_pictures.images)
     assert not {"light_count", "classification"} & set(bare.images)
+    assert with_pictures.listings and not bare.listings
     assert bare.total_ms == with_pictures.total_ms
+    assert [(s.name, s.total_clk) for s in bare.steps] == [(s.name, s.total_clk) for s in with_pictures.steps]
+
+
+def test_a_traced_level_lists_its_shaders_unless_no_listing_is_read():
+    from gpusim.machines import load_machine
+    from gpusim.technique.params import make_params
+    from passes.tiled_deferred import technique as td
+
+    p = make_params(td.Params, {"width": 160, "height": 96, "lights": "every_tile"})
+    x360 = load_machine("x360")
+    listed = td.run(p, x360, "roofline")
+    with evaluation.without_pictures():
+        bare = td.run(p, x360, "roofline")
+    assert listed.listings and all(text.strip() for text in listed.listings.values())
+    assert not bare.listings and bare.total_ms == listed.total_ms
