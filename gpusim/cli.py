@@ -66,10 +66,10 @@ def _split_sets(pairs: list[str]) -> tuple[dict, dict]:
 
 
 def _cmd_reproduce(args) -> int:
-    from gpusim.validation.reproduce import not_set_up_rows, predict_rows  # heavy: see the top
-
     if args.levels is not None:
         return _reproduce_levels(args)
+    from gpusim.validation.reproduce import not_set_up_rows, predict_rows  # heavy: see the top
+
     out_dir = _prepare_out(args.out) if args.out is not None else None
     level = args.level or MAIN_LEVEL
     if out_dir is not None:  # the report costs every level: its rows are the table's
@@ -97,7 +97,7 @@ def _cmd_reproduce(args) -> int:
 def _reproduce_levels(args) -> int:
     """``--levels``: every chosen level costed and timed in one run: a table (or with ``--json`` a
     list of per-level objects), and with ``--out`` the report with those levels."""
-    from gpusim.validation.reproduce import parse_levels, timed_levels  # heavy
+    from gpusim.validation.level_times import parse_levels, timed_levels  # starts each level's process
 
     if args.level is not None:
         raise GpusimError("reproduce: give --level or --levels, not both")

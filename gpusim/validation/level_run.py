@@ -1,4 +1,4 @@
-"""One fidelity level's rows, predicted in a process of its own for ``reproduce.timed_levels``:
+"""One fidelity level's rows, predicted in a process of its own for ``level_times.timed_levels``:
 ``python -m gpusim.validation.level_run LEVEL`` prints every field of each row as JSON (floats
 in full, so the parent reads back the same numbers). A refused run prints its one line on
 stderr and exits with status 2."""

@@ -18,8 +18,8 @@ from gpusim.records.frame import FrameResult
 from gpusim.records.rows import LevelRun, RowResult
 from gpusim.technique.params import make_params
 from gpusim.technique.registry import forget, report_collector
-from gpusim.validation.reproduce import (all_rows, not_set_up_rows, predict_rows, row_groups,
-                                         timed_levels)
+from gpusim.validation.level_times import timed_levels
+from gpusim.validation.reproduce import all_rows, not_set_up_rows, predict_rows, row_groups
 
 MACHINES = ("x360", "ps3")
 

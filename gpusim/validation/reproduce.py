@@ -5,25 +5,18 @@
 """
 from __future__ import annotations
 
-import json
-import os
-import subprocess
-import sys
-import time
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 from gpusim.cost.costing import evaluation_for
 from gpusim.cost.listen import run_keywords
 from gpusim.records.frame import FrameResult
-from gpusim.errors import GpusimError
-from gpusim.cost.levels import LEVELS, MAIN_LEVEL, check_level
+from gpusim.cost.levels import MAIN_LEVEL, check_level
 from gpusim.machines import Machine, load_machine
 from gpusim.technique import protocol
 from gpusim.technique.params import make_params
 from gpusim.validation.published import Published, load_published
 from gpusim.records.row_id import RowId
-from gpusim.records.rows import NOT_SET_UP, LevelRun, Row, RowResult  # noqa: F401  (Row: re-exported)
+from gpusim.records.rows import NOT_SET_UP, Row, RowResult  # noqa: F401  (Row: re-exported)
 from gpusim.technique.registry import all_techniques, forget, forget_everything
 
 if TYPE_CHECKING:  # pandas is imported where a DataFrame is built: a run needs none
@@ -131,58 +124,6 @@ def not_set_up_rows(level: str = MAIN_LEVEL) -> list[RowResult]:
     return [RowResult(rid, "", RowId.parse(rid).machine, level, None, pub.value, pub.withheld, None, "none",
                       pub.blind_prediction, pub.blind_error_pct, NOT_SET_UP)
             for rid, pub in load_published().items() if rid not in covered]
-
-
-def parse_levels(text: str) -> list[str]:
-    """``all`` or a comma-separated list of fidelity levels, in the ladder's order."""
-    names = [t.strip() for t in text.split(",") if t.strip()]
-    if not names:
-        raise GpusimError("--levels: expected 'all' or a comma-separated list of levels")
-    if names == ["all"]:
-        return list(LEVELS)
-    for n in names:
-        check_level(n)
-    return [lv for lv in LEVELS if lv in names]
-
-
-def timed_levels(levels: list[str]) -> dict[str, LevelRun]:
-    """Each level's rows and the wall time it took end to end, evaluation included.
-
-    Each level runs in a process of its own (``gpusim.validation.level_run``), one after the
-    other, timed from its start to its last row: what ``gpusim reproduce --level LEVEL --json``
-    costs a user, start-up, imports and the kernels it loads included. So no level reuses what
-    another computed or loaded (evaluations, scenes, line counts, compiled kernels: in one
-    process the level after ``vector`` would find them all there), a level that reads no pixel
-    pays for none (``costing.evaluation_for``), and each level's memory goes with its process.
-    """
-    for lv in levels:
-        check_level(lv)
-    rows: dict[str, list[RowResult]] = {}
-    run_s: dict[str, float] = {}
-    for lv in levels:
-        t0 = time.perf_counter()
-        rows[lv] = _rows_in_own_process(lv)
-        run_s[lv] = time.perf_counter() - t0
-    return {lv: LevelRun(lv, rows[lv], run_s[lv]) for lv in levels}
-
-
-def _rows_in_own_process(level: str) -> list[RowResult]:
-    """``predict_rows(level)`` run by ``python -m gpusim.validation.level_run`` on this
-    interpreter and this checkout, its rows read back; a run that fails is one line."""
-    root = str(Path(__file__).resolve().parents[2])  # the checkout: gpusim and passes
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
-        p for p in (root, os.environ.get("PYTHONPATH", "")) if p)}
-    done = subprocess.run([sys.executable, "-m", "gpusim.validation.level_run", level],
-                          capture_output=True, text=True, env=env)
-    if done.returncode != 0:
-        lines = [ln for ln in done.stderr.splitlines() if ln.strip()] or [f"status {done.returncode}"]
-        raise GpusimError(f"the {level} level's run failed: {lines[-1].removeprefix('gpusim: ')}")
-    out = []
-    for d in json.loads(done.stdout):
-        if isinstance(d["published"], list):
-            d["published"] = tuple(d["published"])
-        out.append(RowResult(**d))
-    return out
 
 
 def rows_frame(rows: list[RowResult]) -> pd.DataFrame:

@@ -23,7 +23,7 @@ from gpusim.draws.draw import Draw, RenderTarget, run_draw
 from gpusim.errors import GpusimError
 from gpusim.cost.levels import LEVELS, MAIN_LEVEL
 from gpusim.machines import load_machine
-from gpusim.validation.reproduce import parse_levels
+from gpusim.validation.level_times import parse_levels
 from gpusim.shader.formats import get_format
 from gpusim.shader.ir import TextureBinding
 from gpusim.units import issue

@@ -21,7 +21,7 @@ from gpusim.shader.formats import get_format
 from gpusim.shader.ir import TextureBinding
 from gpusim.technique.registry import forget_everything
 from gpusim.units.coverage import Coverage
-from gpusim.validation import reproduce
+from gpusim.validation import level_times, reproduce
 
 ROOT = Path(__file__).resolve().parents[2]
 ARGB = get_format("A8R8G8B8")
@@ -160,12 +160,57 @@ def test_an_unknown_level_is_one_clear_error():
 def test_each_timed_level_runs_in_its_own_process_with_the_same_rows():
     """``timed_levels`` predicts a level in a process of its own (nothing loaded or computed by
     another level is reused) and reads back exactly the rows ``predict_rows`` gives here."""
-    got = reproduce.timed_levels(["analytic"])["analytic"]
+    got = level_times.timed_levels(["analytic"])["analytic"]
     here = {r.id: r for r in reproduce.predict_rows("analytic", keep_evaluations=False)}
     assert got.run_s > 0 and {r.id: r for r in got.rows} == here
 
 
 def test_a_level_run_that_fails_is_one_line():
     with pytest.raises(GpusimError, match=r"^the exact level's run failed: .*exact") as info:
-        reproduce._rows_in_own_process("exact")
+        level_times.rows_in_own_process("exact")
     assert "\n" not in str(info.value)
+
+
+def test_timing_the_levels_imports_no_costing():
+    """The command that starts and times each level's process loads none of the costing or
+    techniques itself, so its own start-up adds nothing to the level it runs."""
+    import subprocess
+    import sys
+
+    code = ("import sys; import gpusim.cli, gpusim.validation.level_times; "
+            "print(sorted(m for m in sys.modules if m.startswith(('gpusim.cost.costing', "
+            "'gpusim.validation.reproduce', 'numpy', 'passes'))))")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert done.stdout.strip() == "[]"
+
+
+def test_one_level_of_a_fresh_process_is_timed_there_from_its_start():
+    """``gpusim reproduce --levels LEVEL``: one level asked of a process that has predicted
+    nothing runs in that process (no second one is started), with the rows ``predict_rows``
+    gives and a run time counted from the process's start."""
+    import dataclasses
+    import json
+    import subprocess
+    import sys
+
+    code = ("import dataclasses, json, subprocess, sys\n"
+            "def refuse(*a, **k): raise AssertionError('a second process was started')\n"
+            "subprocess.run = refuse\n"
+            "from gpusim.validation.level_times import timed_levels\n"
+            "run = timed_levels(['roofline'])['roofline']\n"
+            "print(json.dumps({'run_s': run.run_s, 'rows': [dataclasses.asdict(r) for r in run.rows]}))\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    got = json.loads(done.stdout)
+    here = [json.loads(json.dumps(dataclasses.asdict(r)))
+            for r in reproduce.predict_rows("roofline", keep_evaluations=False)]
+    assert got["rows"] == here and got["run_s"] > 0
+
+
+def test_a_process_knows_its_age():
+    import time
+
+    first = level_times.process_age_s()
+    if first is None:
+        pytest.skip("this system keeps no record of a process's start")
+    time.sleep(0.05)
+    assert 0 < first < level_times.process_age_s() - 0.049
