@@ -7,8 +7,8 @@ coordinate (four entries of equal values), and one pass evaluated for several ro
 bilateral upsample of each SSAO row: other AO values, the same coordinates). Their counts were
 56% of the line kernel's time. A key holds the arrays' shapes and types and two independent
 64-bit digests of their bytes (``gpusim.units.same_content.digest``), and the texture's
-geometry, filter, line size and tile: what the count depends on. The counts kept are read-only and at most ``KEPT_BYTES`` in all, the
-least recently used given up first.
+geometry, filter, line size and tile: what the count depends on. The counts kept are read-only
+and at most ``KEPT_BYTES`` in all, the least recently used given up first.
 """
 from __future__ import annotations
 

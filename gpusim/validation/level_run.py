@@ -10,7 +10,15 @@ import sys
 
 from gpusim.draws import evaluation
 from gpusim.errors import GpusimError
+from gpusim.records.rows import RowResult
 from gpusim.validation.reproduce import predict_rows
+
+
+def level_rows(level: str) -> list[RowResult]:
+    """``level``'s rows as a level run alone predicts them: no picture or listing made, each
+    technique's evaluations dropped after its group of rows."""
+    with evaluation.without_pictures():
+        return predict_rows(level, keep_evaluations=False)
 
 
 def main(argv: list[str]) -> int:
@@ -18,8 +26,7 @@ def main(argv: list[str]) -> int:
         print("usage: python -m gpusim.validation.level_run LEVEL", file=sys.stderr)
         return 2
     try:
-        with evaluation.without_pictures():
-            rows = predict_rows(argv[0], keep_evaluations=False)
+        rows = level_rows(argv[0])
     except GpusimError as exc:
         print(f"gpusim: {exc}", file=sys.stderr)
         return 2

@@ -58,13 +58,11 @@ def timed_levels(levels: list[str]) -> dict[str, LevelRun]:
 
 
 def _here(level: str, started: float) -> LevelRun:
-    """``level``'s rows predicted in this process (as ``level_run`` predicts them), timed from
+    """``level``'s rows predicted in this process (``level_run.level_rows``), timed from
     ``started`` (a ``perf_counter`` reading)."""
-    from gpusim.draws import evaluation
-    from gpusim.validation.reproduce import predict_rows  # heavy: the costing and techniques
+    from gpusim.validation.level_run import level_rows  # heavy: the costing and techniques
 
-    with evaluation.without_pictures():
-        rows = predict_rows(level, keep_evaluations=False)
+    rows = level_rows(level)
     return LevelRun(level, rows, time.perf_counter() - started)
 
 
@@ -73,7 +71,7 @@ def process_age_s() -> float | None:
     ``/proc/self/stat``, to the clock tick); None where there is no such record."""
     try:
         fields = Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()
-        start_s = int(fields[19]) / os.sysconf("SC_CLK_TCK")  # field 22: starttime, in ticks since boot
+        start_s = int(fields[19]) / os.sysconf("SC_CLK_TCK")  # field 22: ticks from boot to start
         return max(0.0, time.clock_gettime(time.CLOCK_BOOTTIME) - start_s)
     except (OSError, ValueError, IndexError, AttributeError):
         return None
